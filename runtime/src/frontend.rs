@@ -1,0 +1,1 @@
+//! Streaming log-mel front end (placeholder: being written).

@@ -1,0 +1,8 @@
+//! Host side of stylegestures: audio and BVH I/O, import of StyleGestures checkpoints,
+//! export to the weight blob, and the functions behind the CLI.
+
+pub mod audio;
+pub mod bvh;
+pub mod import;
+pub mod pose;
+pub mod rotation;

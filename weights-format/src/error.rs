@@ -1,0 +1,62 @@
+use core::fmt;
+
+/// Everything that can be wrong with a weight blob.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Error {
+    /// Shorter than magic, version and checksum together.
+    TooShort,
+    /// The first bytes are not the stylegestures magic.
+    BadMagic,
+    /// A format version this build does not read.
+    UnsupportedVersion(u16),
+    /// The CRC-32 at the end does not match the contents.
+    ChecksumMismatch,
+    /// postcard could not decode the contents.
+    Decode,
+    /// Bytes left over between the decoded blob and the checksum.
+    TrailingBytes,
+    /// postcard could not encode the blob.
+    Encode,
+    /// A model dimension is zero, too large, or inconsistent with another.
+    BadDimensions(&'static str),
+    /// A size computed from the dimensions overflows.
+    SizeOverflow,
+    /// A tensor's shape or byte length does not match what the dimensions require.
+    BadTensor(&'static str),
+    /// The feature description (mel parameters, names) is inconsistent.
+    BadFeatures(&'static str),
+    /// The skeleton section is inconsistent.
+    BadSkeleton(&'static str),
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::TooShort => f.write_str("weight blob is truncated (too short)"),
+            Error::BadMagic => f.write_str("not a stylegestures weight blob (bad magic)"),
+            Error::UnsupportedVersion(v) => write!(
+                f,
+                "unsupported weight format version {v} (this build reads version {})",
+                crate::FORMAT_VERSION
+            ),
+            Error::ChecksumMismatch => f.write_str("weight blob is corrupt (CRC-32 mismatch)"),
+            Error::Decode => f.write_str("weight blob could not be decoded"),
+            Error::TrailingBytes => f.write_str("weight blob has trailing bytes"),
+            Error::Encode => f.write_str("weight blob could not be encoded"),
+            Error::BadDimensions(what) => write!(f, "bad model dimensions: {what}"),
+            Error::SizeOverflow => f.write_str("a size computed from the model dimensions overflows"),
+            Error::BadTensor(what) => write!(f, "bad tensor: {what}"),
+            Error::BadFeatures(what) => write!(f, "bad feature description: {what}"),
+            Error::BadSkeleton(what) => write!(f, "bad skeleton: {what}"),
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+extern crate std;
+#[cfg(feature = "std")]
+impl std::error::Error for Error {}
+
+/// Result with this crate's [`Error`].
+pub type Result<T> = core::result::Result<T, Error>;

@@ -1,0 +1,25 @@
+//! The stylegestures weight blob: a postcard-encoded [`Blob`] followed by a CRC-32.
+//!
+//! Decoding is zero-copy (tensor data stay `&[u8]` slices of the input) and works without
+//! an allocator. [`Blob::from_bytes`] checks magic, version and checksum, decodes, and then
+//! validates every shape against the model dimensions with checked arithmetic, so that no
+//! byte string makes it panic. Encoding (`Blob::to_vec`, [`OwnedTensor`]) needs `alloc`.
+#![no_std]
+#![forbid(unsafe_code)]
+
+#[cfg(feature = "alloc")]
+extern crate alloc;
+
+mod crc;
+mod error;
+mod schema;
+mod tensor;
+mod validate;
+
+pub use crc::crc32;
+pub use error::{Error, Result};
+pub use schema::*;
+pub use tensor::{DType, Tensor, TensorData};
+#[cfg(feature = "alloc")]
+pub use tensor::OwnedTensor;
+pub use validate::ModelSizes;

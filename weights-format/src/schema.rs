@@ -1,0 +1,241 @@
+//! The blob's structure. Field order is the wire order (postcard); any change to it is a
+//! new [`FORMAT_VERSION`].
+
+use crate::{crc32, Error, Result, Tensor};
+use serde::{Deserialize, Serialize};
+
+/// First four bytes of every blob.
+pub const MAGIC: [u8; 4] = *b"SGW\x01";
+/// The format version this build writes and reads.
+pub const FORMAT_VERSION: u16 = 1;
+/// Most flow steps a blob may hold (the GENEA entry has 16).
+pub const MAX_STEPS: usize = 32;
+/// Most RNN layers per coupling network (StyleGestures always uses 2).
+pub const MAX_LAYERS: usize = 4;
+
+/// The recurrent cell of the coupling networks (PyTorch gate order and equations).
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CellType {
+    Lstm,
+    Gru,
+}
+
+impl CellType {
+    /// Gate blocks per cell: rows of `w_ih` are `gates * hidden`.
+    pub fn gates(self) -> usize {
+        match self {
+            CellType::Lstm => 4,
+            CellType::Gru => 3,
+        }
+    }
+}
+
+/// The latent prior.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub enum Prior {
+    Normal,
+    /// Multivariate Student-t with `df` degrees of freedom (Studentising flow).
+    StudentT { df: f32 },
+}
+
+/// How librosa's centred STFT pads the signal ends.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PadMode {
+    /// Zeros (librosa >= 0.10 default).
+    Constant,
+    /// Mirror without the edge sample (librosa < 0.10, what StyleGestures used in 2020).
+    Reflect,
+}
+
+/// Model dimensions; every tensor shape follows from these.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct Dims {
+    /// Pose features per frame (D, 45).
+    pub pose_dim: u16,
+    /// Control features per frame (C, 27).
+    pub control_dim: u16,
+    /// Past poses in the conditioning (L, 5).
+    pub seqlen: u16,
+    /// Future control frames in the conditioning (F, 20).
+    pub lookahead: u16,
+    /// Flow steps (K).
+    pub flow_steps: u16,
+    /// Hidden units per RNN layer (H).
+    pub hidden: u32,
+    /// RNN layers per coupling network.
+    pub layers: u16,
+    pub cell: CellType,
+    pub prior: Prior,
+}
+
+/// How control features are made from audio, and what the features are called.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct Features<'a> {
+    /// Frames per second of both streams (20).
+    pub fps: u16,
+    /// Audio rate the model's features were made at; other input is resampled to it.
+    pub sample_rate: u32,
+    pub n_fft: u32,
+    /// Samples per frame: `sample_rate / fps`.
+    pub hop: u32,
+    pub n_mels: u16,
+    pub fmin: f32,
+    pub fmax: f32,
+    pub pad: PadMode,
+    /// Mel power is floored at this before the log (librosa gives -inf on digital silence).
+    pub power_floor: f32,
+    /// One name per pose feature, newline separated (e.g. `RightHand.x`); may be empty.
+    pub pose_names: &'a str,
+    /// One name per control feature, newline separated; may be empty.
+    pub control_names: &'a str,
+}
+
+/// Standardisation: `standardised = (raw - mean) / std`, per feature.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct Scalers<'a> {
+    #[serde(borrow)]
+    pub pose_mean: Tensor<'a>,
+    #[serde(borrow)]
+    pub pose_std: Tensor<'a>,
+    #[serde(borrow)]
+    pub control_mean: Tensor<'a>,
+    #[serde(borrow)]
+    pub control_std: Tensor<'a>,
+    /// The standardised control frame of silence, used to pad the end of the input.
+    #[serde(borrow)]
+    pub silence: Tensor<'a>,
+}
+
+/// One recurrent layer, PyTorch layout: `w_ih` is `[gates*H, in]`, `w_hh` `[gates*H, H]`.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct RnnLayer<'a> {
+    #[serde(borrow)]
+    pub w_ih: Tensor<'a>,
+    #[serde(borrow)]
+    pub w_hh: Tensor<'a>,
+    #[serde(borrow)]
+    pub b_ih: Tensor<'a>,
+    #[serde(borrow)]
+    pub b_hh: Tensor<'a>,
+}
+
+/// The forward-direction parameters of a step (for likelihoods; synthesis does not need them).
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct ForwardStep<'a> {
+    #[serde(borrow)]
+    pub actnorm_bias: Tensor<'a>,
+    #[serde(borrow)]
+    pub actnorm_logs: Tensor<'a>,
+    /// The 1x1 map `W = P L (U + diag(sign exp(log_s)))`, `[D, D]`.
+    #[serde(borrow)]
+    pub weight: Tensor<'a>,
+    /// `sum(log_s)`: the map's log-determinant per frame.
+    pub weight_logdet: f32,
+}
+
+/// One flow step, stored for the reverse direction.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct Step<'a> {
+    /// `[D, D]`: `diag(exp(-logs)) W^-1`, the 1x1 map's inverse and ActNorm folded.
+    #[serde(borrow)]
+    pub inverse: Tensor<'a>,
+    /// `[D]`: `-bias` of the ActNorm; `x = inverse z + inverse_bias`.
+    #[serde(borrow)]
+    pub inverse_bias: Tensor<'a>,
+    #[serde(borrow)]
+    pub layers: heapless::Vec<RnnLayer<'a>, MAX_LAYERS>,
+    /// `[2*(D - D/2), H]`: even rows shift, odd rows scale (before `sigmoid(. + 2)`).
+    #[serde(borrow)]
+    pub out_w: Tensor<'a>,
+    #[serde(borrow)]
+    pub out_b: Tensor<'a>,
+    #[serde(borrow)]
+    pub forward: Option<ForwardStep<'a>>,
+}
+
+/// Enough of a BVH skeleton to write motion: the HIERARCHY section, the frame time, the
+/// value of every channel where the pose does not set it, and which channels the pose sets.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct Skeleton<'a> {
+    /// The BVH text from `HIERARCHY` up to (not including) `MOTION`.
+    pub hierarchy: &'a str,
+    /// Seconds per frame of the written motion.
+    pub frame_time: f32,
+    /// `[channels, 1]`: every channel's value in a neutral frame.
+    #[serde(borrow)]
+    pub constant_frame: Tensor<'a>,
+    /// Joint names whose rotation the pose sets, newline separated, in pose order: pose
+    /// features `3i..3i+3` are joint `i`'s exponential map (x, y, z, radians).
+    pub pose_joints: &'a str,
+}
+
+/// A whole weight blob.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct Blob<'a> {
+    pub magic: [u8; 4],
+    pub version: u16,
+    pub dims: Dims,
+    #[serde(borrow)]
+    pub features: Features<'a>,
+    #[serde(borrow)]
+    pub scalers: Scalers<'a>,
+    #[serde(borrow)]
+    pub steps: heapless::Vec<Step<'a>, MAX_STEPS>,
+    #[serde(borrow)]
+    pub skeleton: Option<Skeleton<'a>>,
+    /// Free text: provenance, and what is missing (e.g. "identity scalers").
+    pub notes: &'a str,
+}
+
+impl<'a> Blob<'a> {
+    /// Decodes and validates a blob. Never panics; every problem is an [`Error`].
+    pub fn from_bytes(bytes: &'a [u8]) -> Result<Self> {
+        if bytes.len() < MAGIC.len() + 1 + 4 {
+            return Err(Error::TooShort);
+        }
+        if bytes[..4] != MAGIC {
+            return Err(Error::BadMagic);
+        }
+        // The version is checked before the checksum so an old file says so.
+        let (version, _) = postcard::take_from_bytes::<u16>(&bytes[4..]).map_err(|_| Error::TooShort)?;
+        if version != FORMAT_VERSION {
+            return Err(Error::UnsupportedVersion(version));
+        }
+        let (body, tail) = bytes.split_at(bytes.len() - 4);
+        let stored = u32::from_le_bytes([tail[0], tail[1], tail[2], tail[3]]);
+        if crc32(body) != stored {
+            return Err(Error::ChecksumMismatch);
+        }
+        let (blob, rest) = postcard::take_from_bytes::<Blob<'a>>(body).map_err(|_| Error::Decode)?;
+        if !rest.is_empty() {
+            return Err(Error::TrailingBytes);
+        }
+        blob.validate()?;
+        Ok(blob)
+    }
+
+    /// Encodes the blob with its checksum, after validating it.
+    #[cfg(feature = "alloc")]
+    pub fn to_vec(&self) -> Result<alloc::vec::Vec<u8>> {
+        self.validate()?;
+        let mut out = postcard::to_allocvec(self).map_err(|_| Error::Encode)?;
+        let crc = crc32(&out);
+        out.extend_from_slice(&crc.to_le_bytes());
+        Ok(out)
+    }
+
+    /// Bytes of all weight tensors.
+    pub fn weight_bytes(&self) -> usize {
+        let mut n = 0usize;
+        for s in &self.steps {
+            n = n.saturating_add(s.inverse.byte_len() + s.inverse_bias.byte_len());
+            n = n.saturating_add(s.out_w.byte_len() + s.out_b.byte_len());
+            for l in &s.layers {
+                n = n.saturating_add(
+                    l.w_ih.byte_len() + l.w_hh.byte_len() + l.b_ih.byte_len() + l.b_hh.byte_len(),
+                );
+            }
+        }
+        n
+    }
+}

@@ -1,0 +1,234 @@
+//! Tensors as stored in the blob: a row-major matrix whose elements are f32, f16 or int8
+//! with one f32 scale per row. Data stay borrowed byte slices (little endian).
+
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+
+/// The element type of a stored tensor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DType {
+    F32,
+    F16,
+    I8,
+}
+
+/// Stored elements. `I8` values dequantise as `values[r][c] as f32 * scales[r]`.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub enum TensorData<'a> {
+    F32(&'a [u8]),
+    F16(&'a [u8]),
+    I8 { scales: &'a [u8], values: &'a [u8] },
+}
+
+/// A row-major `rows x cols` matrix (a vector is `rows x 1`).
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct Tensor<'a> {
+    pub rows: u32,
+    pub cols: u32,
+    #[serde(borrow)]
+    pub data: TensorData<'a>,
+}
+
+impl<'a> Tensor<'a> {
+    pub fn dtype(&self) -> DType {
+        match self.data {
+            TensorData::F32(_) => DType::F32,
+            TensorData::F16(_) => DType::F16,
+            TensorData::I8 { .. } => DType::I8,
+        }
+    }
+
+    /// Number of elements, checked.
+    pub fn numel(&self) -> Result<usize> {
+        (self.rows as usize)
+            .checked_mul(self.cols as usize)
+            .ok_or(Error::SizeOverflow)
+    }
+
+    /// Bytes of weight data (values and scales).
+    pub fn byte_len(&self) -> usize {
+        match self.data {
+            TensorData::F32(b) | TensorData::F16(b) => b.len(),
+            TensorData::I8 { scales, values } => scales.len() + values.len(),
+        }
+    }
+
+    /// Checks that the byte lengths match the shape.
+    pub fn check_storage(&self) -> Result<()> {
+        let n = self.numel()?;
+        let ok = match self.data {
+            TensorData::F32(b) => Some(b.len()) == n.checked_mul(4),
+            TensorData::F16(b) => Some(b.len()) == n.checked_mul(2),
+            TensorData::I8 { scales, values } => {
+                values.len() == n && Some(scales.len()) == (self.rows as usize).checked_mul(4)
+            }
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(Error::BadTensor("byte length does not match the shape"))
+        }
+    }
+
+    /// Checks shape and storage.
+    pub fn expect_shape(&self, rows: usize, cols: usize, what: &'static str) -> Result<()> {
+        if self.rows as usize != rows || self.cols as usize != cols {
+            return Err(Error::BadTensor(what));
+        }
+        self.check_storage()
+    }
+
+    /// Element `i` (row-major) as f32, or `None` when out of range. Slow: for set-up and
+    /// host tools, not for kernels.
+    pub fn get(&self, i: usize) -> Option<f32> {
+        match self.data {
+            TensorData::F32(b) => {
+                let s = b.get(i.checked_mul(4)?..i.checked_mul(4)?.checked_add(4)?)?;
+                Some(f32::from_le_bytes([s[0], s[1], s[2], s[3]]))
+            }
+            TensorData::F16(b) => {
+                let s = b.get(i.checked_mul(2)?..i.checked_mul(2)?.checked_add(2)?)?;
+                Some(f16_bits_to_f32(u16::from_le_bytes([s[0], s[1]])))
+            }
+            TensorData::I8 { scales, values } => {
+                let cols = self.cols as usize;
+                if cols == 0 {
+                    return None;
+                }
+                let r = i / cols;
+                let s = scales.get(r.checked_mul(4)?..r.checked_mul(4)?.checked_add(4)?)?;
+                let scale = f32::from_le_bytes([s[0], s[1], s[2], s[3]]);
+                Some(*values.get(i)? as i8 as f32 * scale)
+            }
+        }
+    }
+
+    /// True when every element (and every scale) is finite.
+    pub fn all_finite(&self) -> bool {
+        let n = match self.numel() {
+            Ok(n) => n,
+            Err(_) => return false,
+        };
+        match self.data {
+            TensorData::I8 { scales, .. } => scales
+                .chunks_exact(4)
+                .all(|s| f32::from_le_bytes([s[0], s[1], s[2], s[3]]).is_finite()),
+            _ => (0..n).all(|i| self.get(i).is_some_and(f32::is_finite)),
+        }
+    }
+}
+
+/// IEEE half to single precision, exact (no dependency on `half` here).
+pub(crate) fn f16_bits_to_f32(h: u16) -> f32 {
+    let sign = ((h >> 15) as u32) << 31;
+    let exp = ((h >> 10) & 0x1F) as u32;
+    let mant = (h & 0x3FF) as u32;
+    let bits = if exp == 0 {
+        if mant == 0 {
+            sign
+        } else {
+            // subnormal half: normalise
+            let mut e = 127 - 15 + 1;
+            let mut m = mant;
+            while m & 0x400 == 0 {
+                m <<= 1;
+                e -= 1;
+            }
+            sign | ((e as u32) << 23) | ((m & 0x3FF) << 13)
+        }
+    } else if exp == 0x1F {
+        sign | 0x7F80_0000 | (mant << 13)
+    } else {
+        sign | ((exp + 127 - 15) << 23) | (mant << 13)
+    };
+    f32::from_bits(bits)
+}
+
+#[cfg(feature = "alloc")]
+mod owned {
+    use super::*;
+    use alloc::vec::Vec;
+
+    /// A tensor with owned storage, made on the host by quantising f32 values.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct OwnedTensor {
+        pub rows: u32,
+        pub cols: u32,
+        pub dtype: DType,
+        pub values: Vec<u8>,
+        pub scales: Vec<u8>,
+    }
+
+    impl OwnedTensor {
+        /// Stores `data` (row-major, `rows * cols` values) as `dtype`. Int8 uses symmetric
+        /// per-row scales `max|row| / 127` (a zero row gets scale 0).
+        pub fn quantize(rows: usize, cols: usize, data: &[f32], dtype: DType) -> Result<Self> {
+            let n = rows.checked_mul(cols).ok_or(Error::SizeOverflow)?;
+            if data.len() != n {
+                return Err(Error::BadTensor("value count does not match the shape"));
+            }
+            let rows32 = u32::try_from(rows).map_err(|_| Error::SizeOverflow)?;
+            let cols32 = u32::try_from(cols).map_err(|_| Error::SizeOverflow)?;
+            let mut values = Vec::new();
+            let mut scales = Vec::new();
+            match dtype {
+                DType::F32 => data.iter().for_each(|v| values.extend_from_slice(&v.to_le_bytes())),
+                DType::F16 => data.iter().for_each(|v| {
+                    values.extend_from_slice(&half::f16::from_f32(*v).to_bits().to_le_bytes())
+                }),
+                DType::I8 => {
+                    for r in 0..rows {
+                        let row = &data[r * cols..(r + 1) * cols];
+                        let max = row.iter().fold(0f32, |m, v| m.max(v.abs()));
+                        let scale = max / 127.0;
+                        scales.extend_from_slice(&scale.to_le_bytes());
+                        for v in row {
+                            let q = if scale > 0.0 { (v / scale).round().clamp(-127.0, 127.0) } else { 0.0 };
+                            values.push(q as i8 as u8);
+                        }
+                    }
+                }
+            }
+            Ok(OwnedTensor { rows: rows32, cols: cols32, dtype, values, scales })
+        }
+
+        /// A vector (`len x 1`) kept in f32 whatever the model's quantisation.
+        pub fn vector(data: &[f32]) -> Result<Self> {
+            Self::quantize(data.len(), 1, data, DType::F32)
+        }
+
+        /// The borrowed view that goes into a [`crate::Blob`].
+        pub fn view(&self) -> Tensor<'_> {
+            let data = match self.dtype {
+                DType::F32 => TensorData::F32(&self.values),
+                DType::F16 => TensorData::F16(&self.values),
+                DType::I8 => TensorData::I8 { scales: &self.scales, values: &self.values },
+            };
+            Tensor { rows: self.rows, cols: self.cols, data }
+        }
+    }
+}
+#[cfg(feature = "alloc")]
+pub use owned::OwnedTensor;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn f16_conversion_matches_known_values() {
+        assert_eq!(f16_bits_to_f32(0x3C00), 1.0);
+        assert_eq!(f16_bits_to_f32(0xC000), -2.0);
+        assert_eq!(f16_bits_to_f32(0x0001), 5.960_464_5e-8);
+        assert_eq!(f16_bits_to_f32(0x7BFF), 65504.0);
+        assert!(f16_bits_to_f32(0x7E00).is_nan());
+    }
+
+    #[test]
+    fn get_out_of_range_is_none() {
+        let t = Tensor { rows: 1, cols: 1, data: TensorData::F32(&[0, 0, 128, 63]) };
+        assert_eq!(t.get(0), Some(1.0));
+        assert_eq!(t.get(1), None);
+        assert_eq!(t.get(usize::MAX), None);
+    }
+}

@@ -1,0 +1,200 @@
+//! Validation: every size is derived from [`Dims`] with checked arithmetic and every tensor
+//! is checked against it, so the runtime can index without further checks.
+
+use crate::{Blob, CellType, Dims, Error, Features, Prior, Result, Tensor, MAX_LAYERS, MAX_STEPS};
+
+/// Sizes derived from the dimensions (all checked against overflow).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ModelSizes {
+    /// D
+    pub pose: usize,
+    /// C
+    pub control: usize,
+    /// L
+    pub seqlen: usize,
+    /// F
+    pub lookahead: usize,
+    /// L + 1 + F control frames per conditioning vector.
+    pub window: usize,
+    /// D / 2: channels the coupling passes through.
+    pub z1: usize,
+    /// D - D / 2: channels the coupling transforms.
+    pub z2: usize,
+    /// L*D + (L+1+F)*C
+    pub cond: usize,
+    /// z1 + cond: input of the first RNN layer.
+    pub rnn_in: usize,
+    /// H
+    pub hidden: usize,
+    /// gates * H
+    pub gate_rows: usize,
+    pub layers: usize,
+    pub steps: usize,
+    pub cell: CellType,
+}
+
+fn add(a: usize, b: usize) -> Result<usize> {
+    a.checked_add(b).ok_or(Error::SizeOverflow)
+}
+fn mul(a: usize, b: usize) -> Result<usize> {
+    a.checked_mul(b).ok_or(Error::SizeOverflow)
+}
+
+impl ModelSizes {
+    pub fn from_dims(d: &Dims) -> Result<Self> {
+        let pose = d.pose_dim as usize;
+        let control = d.control_dim as usize;
+        let seqlen = d.seqlen as usize;
+        let lookahead = d.lookahead as usize;
+        let hidden = d.hidden as usize;
+        if pose < 2 {
+            return Err(Error::BadDimensions("pose_dim must be at least 2"));
+        }
+        if control == 0 {
+            return Err(Error::BadDimensions("control_dim must be positive"));
+        }
+        if hidden == 0 || hidden > 1 << 16 {
+            return Err(Error::BadDimensions("hidden must be in 1..=65536"));
+        }
+        if d.layers == 0 || d.layers as usize > MAX_LAYERS {
+            return Err(Error::BadDimensions("layers must be in 1..=4"));
+        }
+        if d.flow_steps == 0 || d.flow_steps as usize > MAX_STEPS {
+            return Err(Error::BadDimensions("flow_steps must be in 1..=32"));
+        }
+        if let Prior::StudentT { df } = d.prior {
+            if !(df.is_finite() && df > 0.0) {
+                return Err(Error::BadDimensions("Student-t df must be finite and positive"));
+            }
+        }
+        let window = add(add(seqlen, 1)?, lookahead)?;
+        let cond = add(mul(seqlen, pose)?, mul(window, control)?)?;
+        let z1 = pose / 2;
+        let z2 = pose - z1;
+        let rnn_in = add(z1, cond)?;
+        let gate_rows = mul(d.cell.gates(), hidden)?;
+        Ok(ModelSizes {
+            pose,
+            control,
+            seqlen,
+            lookahead,
+            window,
+            z1,
+            z2,
+            cond,
+            rnn_in,
+            hidden,
+            gate_rows,
+            layers: d.layers as usize,
+            steps: d.flow_steps as usize,
+            cell: d.cell,
+        })
+    }
+}
+
+fn vector(t: &Tensor<'_>, len: usize, what: &'static str) -> Result<()> {
+    t.expect_shape(len, 1, what)
+}
+
+fn finite_positive(t: &Tensor<'_>) -> bool {
+    t.numel().is_ok_and(|n| (0..n).all(|i| t.get(i).is_some_and(|v| v.is_finite() && v > 0.0)))
+}
+
+fn count_names(names: &str) -> usize {
+    if names.is_empty() {
+        0
+    } else {
+        names.split('\n').count()
+    }
+}
+
+fn validate_features(f: &Features<'_>, sizes: &ModelSizes) -> Result<()> {
+    if f.fps == 0 || f.sample_rate == 0 || f.sample_rate % f.fps as u32 != 0 {
+        return Err(Error::BadFeatures("sample_rate must be a positive multiple of fps"));
+    }
+    if f.hop != f.sample_rate / f.fps as u32 {
+        return Err(Error::BadFeatures("hop must be sample_rate / fps"));
+    }
+    if !f.n_fft.is_power_of_two() || f.n_fft < 16 || f.n_fft > 1 << 16 {
+        return Err(Error::BadFeatures("n_fft must be a power of two in 16..=65536"));
+    }
+    if f.hop > 1 << 20 {
+        return Err(Error::BadFeatures("hop is too large"));
+    }
+    if f.n_mels == 0 || f.n_mels as usize > sizes.control {
+        return Err(Error::BadFeatures("n_mels must be in 1..=control_dim"));
+    }
+    let nyquist = f.sample_rate as f32 / 2.0;
+    if !(f.fmin.is_finite() && f.fmax.is_finite() && f.fmin >= 0.0 && f.fmin < f.fmax && f.fmax <= nyquist) {
+        return Err(Error::BadFeatures("need 0 <= fmin < fmax <= sample_rate / 2"));
+    }
+    if !(f.power_floor.is_finite() && f.power_floor > 0.0) {
+        return Err(Error::BadFeatures("power_floor must be finite and positive"));
+    }
+    let np = count_names(f.pose_names);
+    if np != 0 && np != sizes.pose {
+        return Err(Error::BadFeatures("pose_names must name every pose feature"));
+    }
+    let nc = count_names(f.control_names);
+    if nc != 0 && nc != sizes.control {
+        return Err(Error::BadFeatures("control_names must name every control feature"));
+    }
+    Ok(())
+}
+
+impl Blob<'_> {
+    /// Checks every dimension, shape and byte length; returns the derived sizes.
+    pub fn validate(&self) -> Result<ModelSizes> {
+        let s = ModelSizes::from_dims(&self.dims)?;
+        validate_features(&self.features, &s)?;
+        let sc = &self.scalers;
+        vector(&sc.pose_mean, s.pose, "pose_mean must be [D]")?;
+        vector(&sc.pose_std, s.pose, "pose_std must be [D]")?;
+        vector(&sc.control_mean, s.control, "control_mean must be [C]")?;
+        vector(&sc.control_std, s.control, "control_std must be [C]")?;
+        vector(&sc.silence, s.control, "silence must be [C]")?;
+        if !finite_positive(&sc.pose_std) || !finite_positive(&sc.control_std) {
+            return Err(Error::BadTensor("standard deviations must be finite and positive"));
+        }
+        if self.steps.len() != s.steps {
+            return Err(Error::BadDimensions("number of steps differs from flow_steps"));
+        }
+        for step in &self.steps {
+            step.inverse.expect_shape(s.pose, s.pose, "inverse must be [D, D]")?;
+            vector(&step.inverse_bias, s.pose, "inverse_bias must be [D]")?;
+            if step.layers.len() != s.layers {
+                return Err(Error::BadDimensions("number of RNN layers differs from layers"));
+            }
+            for (i, l) in step.layers.iter().enumerate() {
+                let input = if i == 0 { s.rnn_in } else { s.hidden };
+                l.w_ih.expect_shape(s.gate_rows, input, "w_ih must be [gates*H, in]")?;
+                l.w_hh.expect_shape(s.gate_rows, s.hidden, "w_hh must be [gates*H, H]")?;
+                vector(&l.b_ih, s.gate_rows, "b_ih must be [gates*H]")?;
+                vector(&l.b_hh, s.gate_rows, "b_hh must be [gates*H]")?;
+            }
+            step.out_w.expect_shape(2 * s.z2, s.hidden, "out_w must be [2*z2, H]")?;
+            vector(&step.out_b, 2 * s.z2, "out_b must be [2*z2]")?;
+            if let Some(fw) = &step.forward {
+                vector(&fw.actnorm_bias, s.pose, "actnorm_bias must be [D]")?;
+                vector(&fw.actnorm_logs, s.pose, "actnorm_logs must be [D]")?;
+                fw.weight.expect_shape(s.pose, s.pose, "forward weight must be [D, D]")?;
+            }
+        }
+        if let Some(sk) = &self.skeleton {
+            if sk.hierarchy.is_empty() {
+                return Err(Error::BadSkeleton("empty hierarchy"));
+            }
+            if !(sk.frame_time.is_finite() && sk.frame_time > 0.0) {
+                return Err(Error::BadSkeleton("frame_time must be finite and positive"));
+            }
+            if sk.constant_frame.cols != 1 {
+                return Err(Error::BadSkeleton("constant_frame must be a column"));
+            }
+            sk.constant_frame.check_storage()?;
+            if count_names(sk.pose_joints).checked_mul(3) != Some(s.pose) {
+                return Err(Error::BadSkeleton("pose_joints must name D / 3 joints"));
+            }
+        }
+        Ok(s)
+    }
+}
