@@ -6,3 +6,8 @@ pub mod bvh;
 pub mod import;
 pub mod pose;
 pub mod rotation;
+pub mod export;
+pub mod flow_params;
+pub mod fsutil;
+pub mod npyio;
+pub mod torch_flow;

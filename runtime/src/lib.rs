@@ -5,7 +5,16 @@
 #![forbid(unsafe_code)]
 
 mod error;
+mod flow;
 pub mod frontend;
+mod kernels;
+mod math;
+mod model;
+pub mod rng;
+mod rnn;
+mod synth;
 
 pub use error::{Error, Result};
+pub use model::Model;
+pub use synth::{PoseFrame, Synthesizer};
 pub use stylegestures_weights as weights;

@@ -92,7 +92,12 @@ impl ModelSizes {
     }
 }
 
+/// Vectors (biases, scalers) are always stored as f32: they are small, and the runtime
+/// reads them directly.
 fn vector(t: &Tensor<'_>, len: usize, what: &'static str) -> Result<()> {
+    if t.dtype() != crate::DType::F32 {
+        return Err(Error::BadTensor("vectors must be stored as f32"));
+    }
     t.expect_shape(len, 1, what)
 }
 

@@ -1,0 +1,54 @@
+//! One reverse flow step: affine coupling undone with the step's RNN, then the folded
+//! inverse of the 1x1 map and ActNorm.
+
+use crate::kernels::{add_vector, matvec};
+use crate::math::sigmoid;
+use crate::rnn::{gru_step, lstm_step};
+use stylegestures_weights::{CellType, ModelSizes, Step};
+
+/// Scratch the step needs, borrowed from the synthesizer's arena.
+pub struct StepScratch<'s> {
+    /// `[z1 | cond]`; the cond part is already filled by the caller.
+    pub input: &'s mut [f32],
+    pub gates: &'s mut [f32],
+    pub coupling: &'s mut [f32],
+    pub tmp: &'s mut [f32],
+}
+
+/// Runs the step's RNN one frame on `[z1, cond]`, advancing `state` (this step's layers).
+fn coupling_net(step: &Step<'_>, s: &ModelSizes, state: &mut [f32], sc: &mut StepScratch<'_>) {
+    let hidden = s.hidden;
+    let per_layer = match s.cell {
+        CellType::Lstm => 2 * hidden,
+        CellType::Gru => hidden,
+    };
+    for (l, layer) in step.layers.iter().enumerate() {
+        let (below, here) = state.split_at_mut(l * per_layer);
+        let x: &[f32] = if l == 0 { sc.input } else { &below[(l - 1) * per_layer..][..hidden] };
+        let (h, rest) = here.split_at_mut(hidden);
+        match s.cell {
+            CellType::Lstm => lstm_step(layer, x, h, &mut rest[..hidden], sc.gates),
+            CellType::Gru => {
+                let (gi, gh) = sc.gates.split_at_mut(s.gate_rows);
+                gru_step(layer, x, h, gi, gh)
+            }
+        }
+    }
+    let top = &state[(s.layers - 1) * per_layer..][..hidden];
+    matvec(&step.out_w, top, sc.coupling, false);
+    add_vector(&step.out_b, sc.coupling);
+}
+
+/// `z <- step^-1(z)` given the conditioning already in `sc.input[z1..]`.
+pub fn reverse_step(step: &Step<'_>, s: &ModelSizes, z: &mut [f32], state: &mut [f32], sc: &mut StepScratch<'_>) {
+    sc.input[..s.z1].copy_from_slice(&z[..s.z1]);
+    coupling_net(step, s, state, sc);
+    // "cross" split: even outputs shift, odd outputs scale.
+    for (zc, hc) in z[s.z1..].iter_mut().zip(sc.coupling.chunks_exact(2)) {
+        let scale = sigmoid(hc[1] + 2.0) + 1e-6;
+        *zc = *zc / scale - hc[0];
+    }
+    matvec(&step.inverse, z, sc.tmp, false);
+    add_vector(&step.inverse_bias, sc.tmp);
+    z.copy_from_slice(sc.tmp);
+}

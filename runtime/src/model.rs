@@ -1,0 +1,109 @@
+//! A loaded model: the validated blob view plus the sizes the synthesizer needs.
+
+use crate::frontend::{MelConfig, MelFrontend};
+use crate::{Error, Result};
+use stylegestures_weights::{Blob, CellType, ModelSizes, Prior};
+
+/// A validated, zero-copy view of a weight blob.
+#[derive(Debug, Clone)]
+pub struct Model<'a> {
+    blob: Blob<'a>,
+    sizes: ModelSizes,
+    mel: MelConfig,
+    layout: ArenaLayout,
+}
+
+/// Lengths (in f32 values) of the synthesizer's arena regions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct ArenaLayout {
+    /// Per step and layer: `h` (H) and, for LSTM, `c` (H).
+    pub rnn_state: usize,
+    /// `[z1 | past poses L*D | control window (L+1+F)*C]`: the first RNN layer's input.
+    pub input: usize,
+    /// Gate pre-activations (LSTM: 4H; GRU: 3H for the input and 3H for the hidden part).
+    pub gates: usize,
+    /// Coupling network output, 2 * z2.
+    pub coupling: usize,
+    /// z, a temporary, the output pose standardised and in feature units: 4 * D.
+    pub vectors: usize,
+    /// One standardised control frame made from audio: C.
+    pub control: usize,
+    pub frontend: usize,
+    pub total: usize,
+}
+
+fn add(a: usize, b: usize) -> Result<usize> {
+    a.checked_add(b).ok_or(Error::SizeOverflow)
+}
+fn mul(a: usize, b: usize) -> Result<usize> {
+    a.checked_mul(b).ok_or(Error::SizeOverflow)
+}
+
+impl ArenaLayout {
+    fn new(s: &ModelSizes, mel: &MelConfig) -> Result<Self> {
+        let per_layer = match s.cell {
+            CellType::Lstm => mul(2, s.hidden)?,
+            CellType::Gru => s.hidden,
+        };
+        let rnn_state = mul(mul(s.steps, s.layers)?, per_layer)?;
+        let input = s.rnn_in;
+        let gates = match s.cell {
+            CellType::Lstm => s.gate_rows,
+            CellType::Gru => mul(2, s.gate_rows)?,
+        };
+        let coupling = mul(2, s.z2)?;
+        let vectors = mul(4, s.pose)?;
+        let control = s.control;
+        let frontend = MelFrontend::arena_len(mel)?;
+        let mut total = 0;
+        for n in [rnn_state, input, gates, coupling, vectors, control, frontend] {
+            total = add(total, n)?;
+        }
+        Ok(ArenaLayout { rnn_state, input, gates, coupling, vectors, control, frontend, total })
+    }
+}
+
+impl<'a> Model<'a> {
+    /// Parses and validates a blob; the model borrows `bytes`.
+    pub fn from_bytes(bytes: &'a [u8]) -> Result<Self> {
+        let blob = Blob::from_bytes(bytes)?;
+        let sizes = blob.validate()?;
+        let mel = MelConfig::from_features(&blob.features);
+        let layout = ArenaLayout::new(&sizes, &mel)?;
+        Ok(Model { blob, sizes, mel, layout })
+    }
+
+    /// f32 values of arena a [`crate::Synthesizer`] needs.
+    pub fn arena_len(&self) -> usize {
+        self.layout.total
+    }
+
+    pub fn blob(&self) -> &Blob<'a> {
+        &self.blob
+    }
+
+    pub fn sizes(&self) -> &ModelSizes {
+        &self.sizes
+    }
+
+    pub fn mel_config(&self) -> &MelConfig {
+        &self.mel
+    }
+
+    pub(crate) fn layout(&self) -> &ArenaLayout {
+        &self.layout
+    }
+
+    /// Degrees of freedom of a Student-t prior, `None` for the normal prior.
+    pub fn student_df(&self) -> Option<f32> {
+        match self.blob.dims.prior {
+            Prior::Normal => None,
+            Prior::StudentT { df } => Some(df),
+        }
+    }
+
+    /// Bytes of weight data read per frame.
+    pub fn weight_bytes(&self) -> usize {
+        self.blob.weight_bytes()
+    }
+}

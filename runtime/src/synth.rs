@@ -1,0 +1,292 @@
+//! The streaming synthesizer: control frames (or PCM) in, one pose per control frame out.
+
+use crate::flow::{reverse_step, StepScratch};
+use crate::frontend::MelFrontend;
+use crate::kernels::vector_at;
+use crate::rng::{sample_latent, Pcg32};
+use crate::{Error, Model, Result};
+use stylegestures_weights::ModelSizes;
+
+/// A pose that became ready.
+#[derive(Debug, Clone, Copy)]
+pub struct PoseFrame<'p> {
+    /// Output frame number, from 0.
+    pub index: u64,
+    /// The pose as the flow produced it (standardised features).
+    pub standardised: &'p [f32],
+    /// The pose in feature units (exponential maps, radians): `standardised * std + mean`.
+    pub features: &'p [f32],
+    /// False for the first L frames, which are the mean pose by construction.
+    pub generated: bool,
+}
+
+/// The synthesis state apart from the audio front end (so both can be borrowed at once).
+struct Core<'m, 'a> {
+    model: &'m Model<'m>,
+    sizes: ModelSizes,
+    rnn_state: &'a mut [f32],
+    /// `[z1 | past poses | control window]`
+    input: &'a mut [f32],
+    gates: &'a mut [f32],
+    coupling: &'a mut [f32],
+    z: &'a mut [f32],
+    tmp: &'a mut [f32],
+    pose: &'a mut [f32],
+    features: &'a mut [f32],
+    control: &'a mut [f32],
+    rng: Pcg32,
+    seed: u64,
+    temperature: f32,
+    controls_in: u64,
+    poses_out: u64,
+}
+
+/// Splits `n` values off the front of `rest` (the caller checked the total length).
+fn take<'a>(rest: &mut &'a mut [f32], n: usize) -> &'a mut [f32] {
+    let (head, tail) = core::mem::take(rest).split_at_mut(n);
+    *rest = tail;
+    head
+}
+
+impl<'m, 'a> Core<'m, 'a> {
+    fn reset(&mut self) {
+        self.rnn_state.iter_mut().for_each(|v| *v = 0.0);
+        self.input.iter_mut().for_each(|v| *v = 0.0);
+        self.rng = Pcg32::new(self.seed);
+        self.controls_in = 0;
+        self.poses_out = 0;
+    }
+
+    /// Whether the next control frame completes a frame that the flow generates.
+    fn next_is_generated(&self) -> bool {
+        let s = &self.sizes;
+        self.controls_in >= (s.lookahead + s.seqlen) as u64
+    }
+
+    fn push_frame(
+        &mut self,
+        frame: &[f32],
+        latent: Option<&[f32]>,
+        sink: &mut impl FnMut(PoseFrame<'_>),
+    ) -> Result<()> {
+        let s = self.sizes;
+        if frame.len() != s.control {
+            return Err(Error::WrongLength { expected: s.control, got: frame.len() });
+        }
+        if !frame.iter().all(|v| v.is_finite()) {
+            return Err(Error::NonFinite);
+        }
+        if let Some(l) = latent {
+            if l.len() != s.pose {
+                return Err(Error::WrongLength { expected: s.pose, got: l.len() });
+            }
+            if !l.iter().all(|v| v.is_finite()) {
+                return Err(Error::NonFinite);
+            }
+        }
+        let generated = self.next_is_generated();
+        // Shift the control window left by one frame and append the new one.
+        let controls = &mut self.input[s.z1 + s.seqlen * s.pose..];
+        controls.copy_within(s.control.., 0);
+        let last = controls.len() - s.control;
+        controls[last..].copy_from_slice(frame);
+        self.controls_in += 1;
+        if self.controls_in <= s.lookahead as u64 {
+            return Ok(());
+        }
+        if generated {
+            match latent {
+                Some(l) => self.z.copy_from_slice(l),
+                None => sample_latent(&mut self.rng, self.model.student_df(), self.temperature, self.z),
+            }
+            self.reverse_flow();
+            self.pose.copy_from_slice(self.z);
+            // The new pose enters the autoregressive window.
+            let past = &mut self.input[s.z1..s.z1 + s.seqlen * s.pose];
+            past.copy_within(s.pose.., 0);
+            let last = past.len() - s.pose;
+            past[last..].copy_from_slice(self.z);
+        } else {
+            self.pose.iter_mut().for_each(|v| *v = 0.0);
+        }
+        let sc = &self.model.blob().scalers;
+        for (i, (f, p)) in self.features.iter_mut().zip(self.pose.iter()).enumerate() {
+            *f = p * vector_at(&sc.pose_std, i) + vector_at(&sc.pose_mean, i);
+        }
+        sink(PoseFrame { index: self.poses_out, standardised: self.pose, features: self.features, generated });
+        self.poses_out += 1;
+        Ok(())
+    }
+
+    fn reverse_flow(&mut self) {
+        let s = self.sizes;
+        let per_step = self.rnn_state.len() / s.steps;
+        let mut scratch = StepScratch { input: self.input, gates: self.gates, coupling: self.coupling, tmp: self.tmp };
+        for (k, step) in self.model.blob().steps.iter().enumerate().rev() {
+            let state = &mut self.rnn_state[k * per_step..(k + 1) * per_step];
+            reverse_step(step, &s, self.z, state, &mut scratch);
+        }
+    }
+}
+
+/// Frame-by-frame synthesis over a caller-provided arena; nothing allocates.
+///
+/// Feed either standardised control frames ([`push_control`](Self::push_control)) or PCM
+/// audio at the model's sample rate ([`push_pcm`](Self::push_pcm)), then call
+/// [`finish`](Self::finish): the output has exactly one pose per control frame, the first L
+/// of them the mean pose.
+pub struct Synthesizer<'m, 'a> {
+    core: Core<'m, 'a>,
+    frontend: MelFrontend<'a>,
+    pcm_pushed: bool,
+}
+
+impl<'m, 'a> Synthesizer<'m, 'a> {
+    /// Lays the synthesizer out in `arena` (at least [`Model::arena_len`] values).
+    pub fn new(model: &'m Model<'m>, arena: &'a mut [f32], seed: u64) -> Result<Self> {
+        let lay = *model.layout();
+        if arena.len() < lay.total {
+            return Err(Error::ArenaTooSmall { needed: lay.total, got: arena.len() });
+        }
+        let sizes = *model.sizes();
+        let mut rest: &'a mut [f32] = arena;
+        let rnn_state = take(&mut rest, lay.rnn_state);
+        let input = take(&mut rest, lay.input);
+        let gates = take(&mut rest, lay.gates);
+        let coupling = take(&mut rest, lay.coupling);
+        let vectors = take(&mut rest, lay.vectors);
+        let control = take(&mut rest, lay.control);
+        let fe = take(&mut rest, lay.frontend);
+        let (z, vectors) = vectors.split_at_mut(sizes.pose);
+        let (tmp, vectors) = vectors.split_at_mut(sizes.pose);
+        let (pose, features) = vectors.split_at_mut(sizes.pose);
+        let frontend = MelFrontend::new(*model.mel_config(), fe)?;
+        let mut core = Core {
+            model,
+            sizes,
+            rnn_state,
+            input,
+            gates,
+            coupling,
+            z,
+            tmp,
+            pose,
+            features,
+            control,
+            rng: Pcg32::new(seed),
+            seed,
+            temperature: 1.0,
+            controls_in: 0,
+            poses_out: 0,
+        };
+        core.reset();
+        Ok(Synthesizer { core, frontend, pcm_pushed: false })
+    }
+
+    /// Sampling temperature (standard deviation of the latent; default 1).
+    pub fn set_temperature(&mut self, t: f32) -> Result<()> {
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(Error::BadConfig("temperature must be finite and >= 0"));
+        }
+        self.core.temperature = t;
+        Ok(())
+    }
+
+    /// Starts over: zero RNN states and windows, the PRNG re-seeded with the same seed.
+    pub fn reset(&mut self) {
+        self.core.reset();
+        self.frontend.reset();
+        self.pcm_pushed = false;
+    }
+
+    /// Control frames received so far.
+    pub fn controls_received(&self) -> u64 {
+        self.core.controls_in
+    }
+
+    /// True when the next pushed control frame makes the flow generate a pose (and so
+    /// consumes a latent).
+    pub fn next_consumes_latent(&self) -> bool {
+        self.core.next_is_generated()
+    }
+
+    /// Pushes one standardised control frame (C values); `sink` gets the pose that became ready.
+    pub fn push_control(&mut self, frame: &[f32], sink: &mut impl FnMut(PoseFrame<'_>)) -> Result<()> {
+        self.core.push_frame(frame, None, sink)
+    }
+
+    /// As [`push_control`](Self::push_control), with the latent for the generated frame
+    /// given (D values; ignored when this push generates nothing).
+    pub fn push_control_with_latent(
+        &mut self,
+        frame: &[f32],
+        latent: &[f32],
+        sink: &mut impl FnMut(PoseFrame<'_>),
+    ) -> Result<()> {
+        self.core.push_frame(frame, Some(latent), sink)
+    }
+
+    /// Pushes mono PCM samples in [-1, 1) at the model's sample rate.
+    pub fn push_pcm(&mut self, samples: &[f32], sink: &mut impl FnMut(PoseFrame<'_>)) -> Result<()> {
+        self.check_audio_model()?;
+        self.pcm_pushed = true;
+        let core = &mut self.core;
+        let mut failed = None;
+        self.frontend.push(samples, &mut |mel| {
+            if failed.is_none() {
+                failed = Self::push_mel(core, mel, sink).err();
+            }
+        })?;
+        failed.map_or(Ok(()), Err)
+    }
+
+    /// Ends the input: drains the audio front end (if PCM was pushed) and pads with F
+    /// frames of silence, so every input frame has its pose.
+    pub fn finish(&mut self, sink: &mut impl FnMut(PoseFrame<'_>)) -> Result<()> {
+        if self.pcm_pushed {
+            let core = &mut self.core;
+            let mut failed = None;
+            self.frontend.finish(&mut |mel| {
+                if failed.is_none() {
+                    failed = Self::push_mel(core, mel, sink).err();
+                }
+            })?;
+            if let Some(e) = failed {
+                return Err(e);
+            }
+        }
+        let silence = self.core.model.blob().scalers.silence;
+        for _ in 0..self.core.sizes.lookahead {
+            for (i, c) in self.core.control.iter_mut().enumerate() {
+                *c = vector_at(&silence, i);
+            }
+            Self::push_own_control(&mut self.core, sink)?;
+        }
+        Ok(())
+    }
+
+    /// Pushes the frame in the arena's `control` region (moved out for the call, since
+    /// `push_frame` borrows the rest of `core` mutably).
+    fn push_own_control(core: &mut Core<'m, 'a>, sink: &mut impl FnMut(PoseFrame<'_>)) -> Result<()> {
+        let control = core::mem::take(&mut core.control);
+        let r = core.push_frame(control, None, sink);
+        core.control = control;
+        r
+    }
+
+    fn check_audio_model(&self) -> Result<()> {
+        if self.core.model.mel_config().n_mels != self.core.sizes.control {
+            return Err(Error::BadConfig("model has extra control features; push control frames"));
+        }
+        Ok(())
+    }
+
+    /// Standardises one log-mel frame and pushes it.
+    fn push_mel(core: &mut Core<'m, 'a>, mel: &[f32], sink: &mut impl FnMut(PoseFrame<'_>)) -> Result<()> {
+        let sc = &core.model.blob().scalers;
+        for (i, (c, m)) in core.control.iter_mut().zip(mel).enumerate() {
+            *c = (m - vector_at(&sc.control_mean, i)) / vector_at(&sc.control_std, i);
+        }
+        Self::push_own_control(core, sink)
+    }
+}

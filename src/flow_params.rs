@@ -1,0 +1,117 @@
+//! The parameters of a StyleGestures flow in plain f32 vectors, independent of where they
+//! came from (a PyTorch checkpoint or our own training) and of the blob.
+
+use stylegestures_weights::{CellType, Prior};
+
+/// One RNN layer, PyTorch layout: `w_ih` `[gates*H, in]`, `w_hh` `[gates*H, H]`, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RnnParams {
+    pub w_ih: Vec<f32>,
+    pub w_hh: Vec<f32>,
+    pub b_ih: Vec<f32>,
+    pub b_hh: Vec<f32>,
+}
+
+/// One flow step (ActNorm, LU-decomposed 1x1 map, affine coupling), forward direction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepParams {
+    pub actnorm_bias: Vec<f32>,
+    pub actnorm_logs: Vec<f32>,
+    /// `perm[i] = j` where row i of the permutation matrix P has its 1 in column j.
+    pub perm: Vec<usize>,
+    pub sign_s: Vec<f32>,
+    pub log_s: Vec<f32>,
+    /// `[D, D]`, only the strict lower triangle is used.
+    pub l: Vec<f32>,
+    /// `[D, D]`, only the strict upper triangle is used.
+    pub u: Vec<f32>,
+    pub layers: Vec<RnnParams>,
+    /// `[2*z2, H]`
+    pub out_w: Vec<f32>,
+    pub out_b: Vec<f32>,
+}
+
+/// A whole flow.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlowParams {
+    pub pose_dim: usize,
+    pub control_dim: usize,
+    pub seqlen: usize,
+    pub lookahead: usize,
+    pub hidden: usize,
+    pub cell: CellType,
+    pub prior: Prior,
+    pub steps: Vec<StepParams>,
+}
+
+impl FlowParams {
+    pub fn cond_dim(&self) -> usize {
+        self.seqlen * self.pose_dim + (self.seqlen + 1 + self.lookahead) * self.control_dim
+    }
+
+    pub fn layers(&self) -> usize {
+        self.steps.first().map_or(0, |s| s.layers.len())
+    }
+}
+
+/// Row-major `n x n` f64 matrices for the exact folding done at export.
+pub mod linalg {
+    /// `W = P L U` with `L = l (strict lower) + I`, `U = u (strict upper) + diag(sign exp(log_s))`.
+    pub fn lu_weight(step: &super::StepParams) -> Vec<f64> {
+        let n = step.log_s.len();
+        let (l, u) = triangles(step);
+        let mut lu = vec![0f64; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                lu[i * n + j] = (0..=i.min(j)).map(|k| l[i * n + k] * u[k * n + j]).sum();
+            }
+        }
+        // (P M)[i] = M[perm[i]]
+        let mut w = vec![0f64; n * n];
+        for i in 0..n {
+            w[i * n..(i + 1) * n].copy_from_slice(&lu[step.perm[i] * n..(step.perm[i] + 1) * n]);
+        }
+        w
+    }
+
+    /// `W^-1 = U^-1 L^-1 P^T`, by triangular solves in f64.
+    pub fn lu_inverse(step: &super::StepParams) -> Vec<f64> {
+        let n = step.log_s.len();
+        let (l, u) = triangles(step);
+        // P^T: column perm[i] of row... (P^T)[j][i] = P[i][j] = [j == perm[i]]
+        let mut m = vec![0f64; n * n];
+        for i in 0..n {
+            m[step.perm[i] * n + i] = 1.0;
+        }
+        // Solve L Y = M (unit lower), column by column in place.
+        for c in 0..n {
+            for i in 0..n {
+                let s: f64 = (0..i).map(|k| l[i * n + k] * m[k * n + c]).sum();
+                m[i * n + c] -= s;
+            }
+            for i in (0..n).rev() {
+                let s: f64 = (i + 1..n).map(|k| u[i * n + k] * m[k * n + c]).sum();
+                m[i * n + c] = (m[i * n + c] - s) / u[i * n + i];
+            }
+        }
+        m
+    }
+
+    fn triangles(step: &super::StepParams) -> (Vec<f64>, Vec<f64>) {
+        let n = step.log_s.len();
+        let mut l = vec![0f64; n * n];
+        let mut u = vec![0f64; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                if j < i {
+                    l[i * n + j] = step.l[i * n + j] as f64;
+                } else if j > i {
+                    u[i * n + j] = step.u[i * n + j] as f64;
+                }
+            }
+            l[i * n + i] = 1.0;
+            u[i * n + i] = step.sign_s[i] as f64 * (step.log_s[i] as f64).exp();
+        }
+        (l, u)
+    }
+}

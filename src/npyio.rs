@@ -1,0 +1,80 @@
+//! .npy / .npz reading and writing of f32 matrices (f64 input is converted).
+
+use anyhow::{bail, Context, Result};
+use npyz::WriterBuilder;
+use std::collections::BTreeMap;
+use std::io::Read;
+use std::path::Path;
+
+/// A dense row-major array.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Array {
+    pub shape: Vec<usize>,
+    pub data: Vec<f32>,
+}
+
+impl Array {
+    /// Row `i` of a 2-D array.
+    pub fn row(&self, i: usize) -> &[f32] {
+        let cols = self.shape.get(1).copied().unwrap_or(1);
+        &self.data[i * cols..(i + 1) * cols]
+    }
+}
+
+/// Parses .npy bytes holding f32 or f64 (C order) into f32.
+pub fn parse_npy(bytes: &[u8]) -> Result<Array> {
+    let npy = npyz::NpyFile::new(bytes).context("not a valid .npy file")?;
+    if npy.order() != npyz::Order::C {
+        bail!("Fortran-ordered arrays are not supported; save with C order");
+    }
+    let shape: Vec<usize> = npy.shape().iter().map(|&d| d as usize).collect();
+    let dtype = npy.dtype().descr();
+    let data: Vec<f32> = match dtype.trim_matches('\'') {
+        "<f4" => npy.into_vec::<f32>()?,
+        "<f8" => npy.into_vec::<f64>()?.into_iter().map(|v| v as f32).collect(),
+        other => bail!("unsupported dtype {other} (expected float32 or float64)"),
+    };
+    let expected: usize = shape.iter().product();
+    if data.len() != expected {
+        bail!("array data is truncated: {} of {expected} values", data.len());
+    }
+    Ok(Array { shape, data })
+}
+
+/// Reads an .npy file; errors name the file.
+pub fn read_npy(path: &Path) -> Result<Array> {
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    parse_npy(&bytes).with_context(|| format!("{}: not a float .npy array", path.display()))
+}
+
+/// Reads every float array of an .npz archive (others are skipped).
+pub fn read_npz(path: &Path) -> Result<BTreeMap<String, Array>> {
+    let file = std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
+    let mut zip = zip::ZipArchive::new(file).with_context(|| format!("{}: not an .npz archive", path.display()))?;
+    let mut out = BTreeMap::new();
+    for i in 0..zip.len() {
+        let mut entry = zip.by_index(i)?;
+        let name = entry.name().trim_end_matches(".npy").to_string();
+        let mut bytes = Vec::new();
+        entry.read_to_end(&mut bytes).with_context(|| format!("{}: entry {name}", path.display()))?;
+        if let Ok(a) = parse_npy(&bytes) {
+            out.insert(name, a);
+        }
+    }
+    Ok(out)
+}
+
+/// .npy bytes of an f32 array.
+pub fn npy_bytes(shape: &[usize], data: &[f32]) -> Result<Vec<u8>> {
+    let mut buf = Vec::new();
+    let shape: Vec<u64> = shape.iter().map(|&d| d as u64).collect();
+    let mut w = npyz::WriteOptions::new().default_dtype().shape(&shape).writer(&mut buf).begin_nd()?;
+    w.extend(data.iter().copied())?;
+    w.finish()?;
+    Ok(buf)
+}
+
+/// Writes an f32 array atomically.
+pub fn write_npy(path: &Path, shape: &[usize], data: &[f32]) -> Result<()> {
+    crate::fsutil::write_atomic(path, &npy_bytes(shape, data)?)
+}
