@@ -1,3 +1,206 @@
+//! The `stylegestures` command line: argument parsing only; the work is in the library.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use stylegestures::export::Quant;
+use stylegestures::{bench, fsutil, import_model, inspect, npyio, synthesis};
+
+#[derive(Parser)]
+#[command(name = "stylegestures", version, about = "Speech to upper-body gesture motion (StyleGestures / MoGlow), one frame at a time")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum Pad {
+    Constant,
+    Reflect,
+}
+
+impl From<Pad> for stylegestures_weights::PadMode {
+    fn from(p: Pad) -> Self {
+        match p {
+            Pad::Constant => stylegestures_weights::PadMode::Constant,
+            Pad::Reflect => stylegestures_weights::PadMode::Reflect,
+        }
+    }
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Synthesise gestures: SPEECH.wav -> OUT.bvh, or the exact mode --control-npy -> --raw-out.
+    Synth {
+        /// Speech audio (any rate, 8/16/24/32-bit or float, mono or stereo).
+        speech: Option<PathBuf>,
+        /// Output BVH (20 fps, one frame per 50 ms of audio).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Weight blob (.sgw); without it the bundled default model is used.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Latent standard deviation: lower is calmer, 0 gives the mode.
+        #[arg(long, default_value_t = 1.0)]
+        temperature: f32,
+        /// Seed of the latent sampler: the same seed gives the same motion.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Standardised control features (N x C .npy), used exactly as given, no padding.
+        #[arg(long, conflicts_with = "speech")]
+        control_npy: Option<PathBuf>,
+        /// Latents, one per generated frame ((N - F - L) x D .npy), instead of sampling.
+        #[arg(long, requires = "control_npy")]
+        z_npy: Option<PathBuf>,
+        /// Write the standardised poses ((N - F) x D .npy) here.
+        #[arg(long)]
+        raw_out: Option<PathBuf>,
+    },
+    /// Log-mel features of a WAV (frames x 27, natural log), as the model sees them before standardising.
+    Features {
+        speech: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Resample to this rate first (default: the file's own rate, which must be a multiple of 20).
+        #[arg(long)]
+        sample_rate: Option<u32>,
+        /// STFT padding at the ends: reflect (librosa < 0.10, StyleGestures) or constant (zeros).
+        #[arg(long, value_enum, default_value_t = Pad::Reflect)]
+        pad: Pad,
+    },
+    /// Describe a weight blob: dimensions, features, scalers, skeleton, sizes.
+    Inspect {
+        model: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Import an original StyleGestures PyTorch checkpoint (state dict or trainer save_*.pkg).
+    ImportTorch {
+        checkpoint: PathBuf,
+        /// The StyleGestures hparams JSON the model was trained with.
+        #[arg(long)]
+        hparams: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[arg(long, value_enum, default_value_t = Quant::F32)]
+        quant: Quant,
+        /// Audio rate the model's features were made at (GENEA audio is 44.1 kHz).
+        #[arg(long, default_value_t = 44100)]
+        sample_rate: u32,
+        /// STFT padding the training features used.
+        #[arg(long, value_enum, default_value_t = Pad::Reflect)]
+        pad: Pad,
+        /// Means and standard deviations (JSON or .npz with pose_mean, pose_std, control_mean, control_std).
+        #[arg(long)]
+        scalers: Option<PathBuf>,
+        /// Skeleton BVH with the model's joints (default: the bundled GENEA-style skeleton).
+        #[arg(long)]
+        skeleton: Option<PathBuf>,
+        /// Store no skeleton.
+        #[arg(long, conflicts_with = "skeleton")]
+        no_skeleton: bool,
+        /// Free-text provenance stored in the blob.
+        #[arg(long, default_value = "")]
+        notes: String,
+    },
+    /// Per-frame latency, real-time factor, arena and weight bytes of a model.
+    Bench {
+        #[arg(long)]
+        model: Option<PathBuf>,
+        #[arg(long, default_value_t = 200)]
+        frames: usize,
+        #[arg(long, default_value_t = 20)]
+        warmup: usize,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Synth { speech, output, model, temperature, seed, control_npy, z_npy, raw_out } => {
+            let bytes = synthesis::load_model_bytes(model.as_deref())?;
+            let m = synthesis::model(&bytes)?;
+            let poses = if let Some(c) = &control_npy {
+                let control = npyio::read_npy(c)?;
+                let z = z_npy.as_deref().map(npyio::read_npy).transpose()?;
+                synthesis::synth_control(&m, &control, z.as_ref(), seed, temperature)
+                    .with_context(|| format!("{}", c.display()))?
+            } else {
+                let Some(speech) = &speech else { bail!("give a speech WAV (or --control-npy)") };
+                if output.is_none() && raw_out.is_none() {
+                    bail!("give an output file with -o OUT.bvh (or --raw-out P.npy)");
+                }
+                synthesis::synth_wav(&m, speech, seed, temperature)?
+            };
+            if let Some(raw) = &raw_out {
+                npyio::write_npy(raw, &[poses.frames(), poses.dim], &poses.standardised)?;
+            }
+            if let Some(out) = &output {
+                let text = stylegestures::bvh_out::poses_to_bvh(&m, &poses)?;
+                fsutil::write_atomic(out, text.as_bytes())?;
+                eprintln!("wrote {} frames to {}", poses.frames(), out.display());
+            } else if raw_out.is_none() {
+                bail!("give an output: -o OUT.bvh and/or --raw-out P.npy");
+            }
+        }
+        Command::Features { speech, output, sample_rate, pad } => {
+            let audio = stylegestures::audio::read_wav(&speech)?;
+            let rate = sample_rate.unwrap_or(audio.sample_rate);
+            let cfg = stylegestures::features::stylegestures_mel_config(rate, pad.into())
+                .with_context(|| format!("{}", speech.display()))?;
+            let mel = stylegestures::audio::log_mel(&audio, &cfg).with_context(|| format!("{}", speech.display()))?;
+            npyio::write_npy(&output, &[mel.len() / cfg.n_mels, cfg.n_mels], &mel)?;
+        }
+        Command::Inspect { model, json } => {
+            let bytes = synthesis::load_model_bytes(Some(&model))?;
+            let m = synthesis::model(&bytes)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&inspect::describe(&m))?);
+            } else {
+                print!("{}", inspect::describe_text(&m));
+            }
+        }
+        Command::ImportTorch { checkpoint, hparams, output, quant, sample_rate, pad, scalers, skeleton, no_skeleton, notes } => {
+            let opts = import_model::ImportOptions {
+                hparams,
+                quant,
+                sample_rate,
+                pad: pad.into(),
+                scalers,
+                skeleton: if no_skeleton {
+                    import_model::SkeletonChoice::None
+                } else {
+                    skeleton.map_or(import_model::SkeletonChoice::Bundled, import_model::SkeletonChoice::File)
+                },
+                notes,
+            };
+            let blob = import_model::import_torch(&checkpoint, &opts)?;
+            fsutil::write_atomic(&output, &blob)?;
+            eprintln!("wrote {} ({} bytes)", output.display(), blob.len());
+        }
+        Command::Bench { model, frames, warmup, json } => {
+            let bytes = synthesis::load_model_bytes(model.as_deref())?;
+            let m = synthesis::model(&bytes)?;
+            let r = bench::bench(&m, frames, warmup)?;
+            if json {
+                println!("{}", r.to_json(&m));
+            } else {
+                println!("frames                 {}", r.frames);
+                println!("per-frame ms (median)  {:.4}", r.per_frame_ms_median);
+                println!("per-frame ms (p10/p90) {:.4} / {:.4}", r.per_frame_ms_p10, r.per_frame_ms_p90);
+                println!("real-time factor       {:.5}  (compute / audio time; < 1 is faster than real time)", r.real_time_factor);
+                println!("arena bytes            {}", r.arena_bytes);
+                println!("weight bytes           {}", r.weights_bytes);
+            }
+        }
+    }
+    Ok(())
+}
+
 fn main() {
-    println!("stylegestures: being written");
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
 }

@@ -1,1 +1,13 @@
-//! (being written)
+//! Import of original StyleGestures (PyTorch) checkpoints and hparams, without Python.
+//!
+//! * [`pickle`]: a small non-executing pickle reader producing a [`pickle::Value`] tree.
+//! * [`torch`]: `torch.save` zip checkpoints -> [`StateDict`] of `f32` tensors.
+//! * [`hparams`]: the StyleGestures hparams JSON -> [`Hparams`].
+
+pub mod hparams;
+pub mod pickle;
+pub mod torch;
+
+pub use hparams::{Distribution, Hparams, NetworkModel};
+pub use pickle::{PickleError, Value as PickleValue};
+pub use torch::{load_state_dict, load_state_dict_from_bytes, StateDict, TorchTensor};

@@ -1,0 +1,28 @@
+//! Poses (exponential-map features) to BVH text with the model's skeleton.
+
+use crate::bvh::Bvh;
+use crate::pose::{features_to_bvh, PoseLayout};
+use crate::synthesis::Poses;
+use anyhow::{bail, Context, Result};
+use stylegestures_runtime::Model;
+
+/// BVH text of `poses`, at the model's frame rate, on the skeleton stored in the model.
+pub fn poses_to_bvh(model: &Model<'_>, poses: &Poses) -> Result<String> {
+    let Some(sk) = model.blob().skeleton.as_ref() else {
+        bail!("the model has no skeleton; use --raw-out, or import it with --skeleton");
+    };
+    let template = Bvh::parse_hierarchy(sk.hierarchy).context("model skeleton")?;
+    let joints = sk
+        .pose_joints
+        .split('\n')
+        .map(|n| template.joint_index(n).with_context(|| format!("model skeleton has no joint {n}")))
+        .collect::<Result<Vec<_>>>()?;
+    let layout = PoseLayout::from_indices(&template, joints)?;
+    let constant: Vec<f64> = (0..sk.constant_frame.rows as usize)
+        .map(|i| sk.constant_frame.get(i).unwrap_or(0.0) as f64)
+        .collect();
+    let features: Vec<f64> = poses.features.iter().map(|&v| v as f64).collect();
+    let fps = model.blob().features.fps as f64;
+    let bvh = features_to_bvh(&template, &layout, &constant, &features, 1.0 / fps)?;
+    Ok(bvh.to_bvh_string())
+}

@@ -1,0 +1,99 @@
+//! A human-readable (or JSON) description of a weight blob.
+
+use serde_json::json;
+use stylegestures_runtime::Model;
+use stylegestures_weights::{CellType, DType, PadMode, Prior};
+
+fn dtype_name(d: DType) -> &'static str {
+    match d {
+        DType::F32 => "f32",
+        DType::F16 => "f16",
+        DType::I8 => "int8",
+    }
+}
+
+/// Every fact `inspect` shows, as JSON.
+pub fn describe(model: &Model<'_>) -> serde_json::Value {
+    let b = model.blob();
+    let d = &b.dims;
+    let f = &b.features;
+    let s = model.sizes();
+    let quant = b.steps.first().and_then(|st| st.layers.first()).map(|l| dtype_name(l.w_ih.dtype()));
+    let identity = |m: &stylegestures_weights::Tensor<'_>, sd: &stylegestures_weights::Tensor<'_>| {
+        (0..m.rows as usize).all(|i| m.get(i) == Some(0.0) && sd.get(i) == Some(1.0))
+    };
+    json!({
+        "format_version": b.version,
+        "pose_dim": d.pose_dim,
+        "control_dim": d.control_dim,
+        "seqlen": d.seqlen,
+        "lookahead": d.lookahead,
+        "flow_steps": d.flow_steps,
+        "hidden": d.hidden,
+        "layers": d.layers,
+        "cell": match d.cell { CellType::Lstm => "LSTM", CellType::Gru => "GRU" },
+        "prior": match d.prior { Prior::Normal => "normal".to_string(), Prior::StudentT { df } => format!("student-t (df {df})") },
+        "cond_dim": s.cond,
+        "weights": quant,
+        "weights_bytes": model.weight_bytes(),
+        "arena_bytes": model.arena_len() * 4,
+        "features": {
+            "fps": f.fps,
+            "sample_rate": f.sample_rate,
+            "n_fft": f.n_fft,
+            "hop": f.hop,
+            "n_mels": f.n_mels,
+            "fmin": f.fmin,
+            "fmax": f.fmax,
+            "pad": match f.pad { PadMode::Constant => "constant", PadMode::Reflect => "reflect" },
+            "power_floor": f.power_floor,
+        },
+        "pose_scalers_identity": identity(&b.scalers.pose_mean, &b.scalers.pose_std),
+        "control_scalers_identity": identity(&b.scalers.control_mean, &b.scalers.control_std),
+        "skeleton": b.skeleton.as_ref().map(|sk| json!({
+            "pose_joints": sk.pose_joints.split('\n').collect::<Vec<_>>(),
+            "channels": sk.constant_frame.rows,
+            "frame_time": sk.frame_time,
+        })),
+        "notes": b.notes,
+    })
+}
+
+/// The text `inspect` prints.
+pub fn describe_text(model: &Model<'_>) -> String {
+    let v = describe(model);
+    let mut out = String::new();
+    let line = |out: &mut String, k: &str, val: &serde_json::Value| {
+        let s = match val {
+            serde_json::Value::String(s) => s.clone(),
+            other => other.to_string(),
+        };
+        out.push_str(&format!("{k:<24} {s}\n"));
+    };
+    for k in [
+        "format_version", "pose_dim", "control_dim", "seqlen", "lookahead", "flow_steps", "hidden", "layers",
+        "cell", "prior", "cond_dim", "weights", "weights_bytes", "arena_bytes",
+    ] {
+        line(&mut out, k, &v[k]);
+    }
+    for (k, val) in v["features"].as_object().into_iter().flatten() {
+        line(&mut out, &format!("features.{k}"), val);
+    }
+    if v["pose_scalers_identity"] == true || v["control_scalers_identity"] == true {
+        out.push_str("scalers                  IDENTITY (no training statistics were given): inputs must already be standardised\n");
+    } else {
+        out.push_str("scalers                  from training data\n");
+    }
+    match &v["skeleton"] {
+        serde_json::Value::Null => out.push_str("skeleton                 none (synth can only write raw features)\n"),
+        sk => out.push_str(&format!(
+            "skeleton                 {} channels, pose joints: {}\n",
+            sk["channels"],
+            sk["pose_joints"].as_array().map(|a| a.iter().filter_map(|j| j.as_str()).collect::<Vec<_>>().join(" ")).unwrap_or_default()
+        )),
+    }
+    if let Some(n) = v["notes"].as_str().filter(|n| !n.is_empty()) {
+        out.push_str(&format!("notes                    {n}\n"));
+    }
+    out
+}

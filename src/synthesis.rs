@@ -1,0 +1,117 @@
+//! Host-side synthesis: WAV or control features in, poses out, through the no_std runtime.
+
+use crate::audio::{read_wav, resample, Audio};
+use crate::npyio::Array;
+use anyhow::{bail, Context, Result};
+use std::path::Path;
+use stylegestures_runtime::{Model, PoseFrame, Synthesizer};
+
+/// The bundled default model (see README: which weights it holds).
+pub static DEFAULT_MODEL: &[u8] = include_bytes!("../models/default.sgw");
+
+/// Reads a model file, or the bundled model when `path` is `None`.
+pub fn load_model_bytes(path: Option<&Path>) -> Result<Vec<u8>> {
+    let bytes = match path {
+        Some(p) => std::fs::read(p).with_context(|| format!("{}: cannot read model", p.display()))?,
+        None => DEFAULT_MODEL.to_vec(),
+    };
+    let name = path.map_or("bundled default model".to_string(), |p| p.display().to_string());
+    Model::from_bytes(&bytes).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+    Ok(bytes)
+}
+
+/// Parses model bytes that [`load_model_bytes`] already checked.
+pub fn model(bytes: &[u8]) -> Result<Model<'_>> {
+    Model::from_bytes(bytes).map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// Poses in feature units (frames x D, row-major), one per 1/fps of audio.
+#[derive(Debug, Clone)]
+pub struct Poses {
+    pub dim: usize,
+    pub standardised: Vec<f32>,
+    pub features: Vec<f32>,
+}
+
+impl Poses {
+    pub fn frames(&self) -> usize {
+        self.features.len() / self.dim.max(1)
+    }
+
+    fn collect(&mut self, p: PoseFrame<'_>) {
+        self.standardised.extend_from_slice(p.standardised);
+        self.features.extend_from_slice(p.features);
+    }
+}
+
+/// Synthesises from audio: resampled to the model's rate, then PCM through the runtime's
+/// front end in 50 ms chunks, and finished so the last second is not lost.
+pub fn synth_audio(model: &Model<'_>, audio: &Audio, seed: u64, temperature: f32) -> Result<Poses> {
+    let rate = model.mel_config().sample_rate;
+    let samples = if audio.sample_rate == rate {
+        std::borrow::Cow::Borrowed(&audio.samples[..])
+    } else {
+        std::borrow::Cow::Owned(resample(&audio.samples, audio.sample_rate, rate))
+    };
+    let mut arena = vec![0f32; model.arena_len()];
+    let mut synth = Synthesizer::new(model, &mut arena, seed).map_err(|e| anyhow::anyhow!("{e}"))?;
+    synth.set_temperature(temperature).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut out = Poses { dim: model.sizes().pose, standardised: Vec::new(), features: Vec::new() };
+    let chunk = (rate as usize / 20).max(1);
+    for c in samples.chunks(chunk) {
+        synth.push_pcm(c, &mut |p| out.collect(p)).map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
+    synth.finish(&mut |p| out.collect(p)).map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(out)
+}
+
+/// Reads a WAV and synthesises from it.
+pub fn synth_wav(model: &Model<'_>, wav: &Path, seed: u64, temperature: f32) -> Result<Poses> {
+    let audio = read_wav(wav)?;
+    synth_audio(model, &audio, seed, temperature).with_context(|| format!("{}: synthesis failed", wav.display()))
+}
+
+/// The reference's exact sampling loop: standardised control frames (N x C) used as given,
+/// no padding, so N - F poses come out; `latents` ((N - F - L) x D) replaces sampling.
+pub fn synth_control(
+    model: &Model<'_>,
+    control: &Array,
+    latents: Option<&Array>,
+    seed: u64,
+    temperature: f32,
+) -> Result<Poses> {
+    let s = *model.sizes();
+    if control.shape.len() != 2 || control.shape[1] != s.control {
+        bail!("control must be N x {} (got shape {:?})", s.control, control.shape);
+    }
+    let n = control.shape[0];
+    let generated = n.saturating_sub(s.lookahead + s.seqlen);
+    if let Some(z) = latents {
+        let ok = match z.shape.as_slice() {
+            [rows, d] => *rows == generated && *d == s.pose,
+            [rows, d, 1] => *rows == generated && *d == s.pose,
+            _ => false,
+        };
+        if !ok {
+            bail!("latents must be {generated} x {} for {n} control frames (got shape {:?})", s.pose, z.shape);
+        }
+    }
+    let mut arena = vec![0f32; model.arena_len()];
+    let mut synth = Synthesizer::new(model, &mut arena, seed).map_err(|e| anyhow::anyhow!("{e}"))?;
+    synth.set_temperature(temperature).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut out = Poses { dim: s.pose, standardised: Vec::new(), features: Vec::new() };
+    let mut used = 0usize;
+    for i in 0..n {
+        let frame = control.row(i);
+        let r = match latents {
+            Some(z) if synth.next_consumes_latent() => {
+                let latent = &z.data[used * s.pose..(used + 1) * s.pose];
+                used += 1;
+                synth.push_control_with_latent(frame, latent, &mut |p| out.collect(p))
+            }
+            _ => synth.push_control(frame, &mut |p| out.collect(p)),
+        };
+        r.map_err(|e| anyhow::anyhow!("control frame {i}: {e}"))?;
+    }
+    Ok(out)
+}

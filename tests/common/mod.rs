@@ -1,0 +1,72 @@
+//! Shared helpers of the integration tests.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use stylegestures::export::Quant;
+use stylegestures::import_model::{import_torch, ImportOptions, SkeletonChoice};
+use stylegestures::npyio::{read_npz, Array};
+use stylegestures_weights::PadMode;
+
+pub fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
+}
+
+pub fn model_dir(name: &str) -> PathBuf {
+    fixtures().join("stylegestures").join(name)
+}
+
+/// Imports a fixture model (random weights) at `quant`, with the bundled skeleton.
+pub fn import_fixture(name: &str, quant: Quant) -> Vec<u8> {
+    let dir = model_dir(name);
+    let opts = ImportOptions {
+        hparams: dir.join("config.json"),
+        quant,
+        sample_rate: 16000,
+        pad: PadMode::Reflect,
+        scalers: None,
+        skeleton: SkeletonChoice::Bundled,
+        notes: String::new(),
+    };
+    import_torch(&dir.join("state_dict.pth"), &opts).expect("import")
+}
+
+pub fn npz(name: &str, file: &str) -> std::collections::BTreeMap<String, Array> {
+    read_npz(&model_dir(name).join(file)).expect("read npz")
+}
+
+/// Fixture B's control for batch item `b` as an N x C array.
+pub fn control_item(fx: &std::collections::BTreeMap<String, Array>, b: usize) -> Array {
+    let c = &fx["control"];
+    let (n, ch) = (c.shape[1], c.shape[2]);
+    Array { shape: vec![n, ch], data: c.data[b * n * ch..(b + 1) * n * ch].to_vec() }
+}
+
+/// Fixture B's latents for batch item `b` as frames x D.
+pub fn z_item(fx: &std::collections::BTreeMap<String, Array>, b: usize) -> Array {
+    let z = &fx["z"];
+    let (frames, batch, d) = (z.shape[0], z.shape[1], z.shape[2]);
+    let mut data = Vec::with_capacity(frames * d);
+    for f in 0..frames {
+        let start = (f * batch + b) * d;
+        data.extend_from_slice(&z.data[start..start + d]);
+    }
+    Array { shape: vec![frames, d], data }
+}
+
+/// Fixture B's reference poses for item `b`: frames x D.
+pub fn sampled_item(fx: &std::collections::BTreeMap<String, Array>, b: usize) -> Vec<f32> {
+    let s = &fx["sampled"];
+    let (frames, d) = (s.shape[1], s.shape[2]);
+    s.data[b * frames * d..(b + 1) * frames * d].to_vec()
+}
+
+pub fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+}
+
+pub fn std_dev(v: &[f32]) -> f32 {
+    let n = v.len() as f64;
+    let m = v.iter().map(|&x| x as f64).sum::<f64>() / n;
+    (v.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / n).sqrt() as f32
+}
