@@ -60,7 +60,9 @@ pub fn bench(model: &Model<'_>, frames: usize, warmup: usize) -> Result<BenchRes
     for i in 0..lead + frames {
         control.iter_mut().for_each(|c| *c = rng.normal(&mut spare));
         let t0 = Instant::now();
-        synth.push_control(&control, &mut sink).map_err(|e| anyhow::anyhow!("{e}"))?;
+        synth
+            .push_control(&control, &mut sink)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
         let dt = t0.elapsed().as_secs_f64() * 1e3;
         if i >= lead {
             times.push(dt);

@@ -60,7 +60,10 @@ impl Channel {
     }
 
     pub fn is_rotation(self) -> bool {
-        matches!(self, Channel::Xrotation | Channel::Yrotation | Channel::Zrotation)
+        matches!(
+            self,
+            Channel::Xrotation | Channel::Yrotation | Channel::Zrotation
+        )
     }
 
     pub fn is_position(self) -> bool {
@@ -122,13 +125,21 @@ impl Joint {
 
     /// Column (within a frame) of channel `ch`, if the joint has it.
     pub fn channel_index(&self, ch: Channel) -> Option<usize> {
-        self.channels.iter().position(|&c| c == ch).map(|i| self.channel_start + i)
+        self.channels
+            .iter()
+            .position(|&c| c == ch)
+            .map(|i| self.channel_start + i)
     }
 
     /// The joint's rotation order: the axes of its rotation channels in channel order, when it
     /// has exactly three rotation channels about distinct axes.
     pub fn rotation_order(&self) -> Option<[Axis; 3]> {
-        let rots: Vec<Axis> = self.channels.iter().filter(|c| c.is_rotation()).map(|c| c.axis()).collect();
+        let rots: Vec<Axis> = self
+            .channels
+            .iter()
+            .filter(|c| c.is_rotation())
+            .map(|c| c.axis())
+            .collect();
         if rots.len() != 3 {
             return None;
         }
@@ -199,7 +210,11 @@ pub enum BvhError {
     /// The text ended where `expected` was needed.
     UnexpectedEof { expected: String },
     /// A token other than the one expected.
-    Unexpected { line: usize, found: String, expected: String },
+    Unexpected {
+        line: usize,
+        found: String,
+        expected: String,
+    },
     /// A number that does not parse (or is not finite).
     BadNumber { line: usize, token: String },
     /// An unknown channel name.
@@ -209,7 +224,11 @@ pub enum BvhError {
     /// A structural problem in the hierarchy (duplicate OFFSET, missing OFFSET, several roots...).
     Structure { line: usize, message: String },
     /// A data line with the wrong number of values.
-    FrameWidth { line: usize, expected: usize, found: usize },
+    FrameWidth {
+        line: usize,
+        expected: usize,
+        found: usize,
+    },
     /// Fewer data lines than the `Frames:` header says.
     TooFewFrames { expected: usize, found: usize },
     /// Frame time not positive.
@@ -219,15 +238,29 @@ pub enum BvhError {
 impl fmt::Display for BvhError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            BvhError::UnexpectedEof { expected } => write!(f, "unexpected end of file, expected {expected}"),
-            BvhError::Unexpected { line, found, expected } => {
+            BvhError::UnexpectedEof { expected } => {
+                write!(f, "unexpected end of file, expected {expected}")
+            }
+            BvhError::Unexpected {
+                line,
+                found,
+                expected,
+            } => {
                 write!(f, "line {line}: expected {expected}, found '{found}'")
             }
-            BvhError::BadNumber { line, token } => write!(f, "line {line}: invalid number '{token}'"),
-            BvhError::BadChannel { line, token } => write!(f, "line {line}: unknown channel '{token}'"),
+            BvhError::BadNumber { line, token } => {
+                write!(f, "line {line}: invalid number '{token}'")
+            }
+            BvhError::BadChannel { line, token } => {
+                write!(f, "line {line}: unknown channel '{token}'")
+            }
             BvhError::ChannelCount { line, message } => write!(f, "line {line}: {message}"),
             BvhError::Structure { line, message } => write!(f, "line {line}: {message}"),
-            BvhError::FrameWidth { line, expected, found } => write!(
+            BvhError::FrameWidth {
+                line,
+                expected,
+                found,
+            } => write!(
                 f,
                 "line {line}: frame has {found} values, expected {expected} (one per channel)"
             ),
@@ -257,8 +290,15 @@ impl<'a> Lexer<'a> {
     fn new(text: &'a str) -> Self {
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let lines: Vec<&str> = text.split('\n').collect();
-        let first: Vec<&str> = lines.first().map(|l| l.split_whitespace().collect()).unwrap_or_default();
-        Lexer { lines, line: 0, toks: first.into_iter() }
+        let first: Vec<&str> = lines
+            .first()
+            .map(|l| l.split_whitespace().collect())
+            .unwrap_or_default();
+        Lexer {
+            lines,
+            line: 0,
+            toks: first.into_iter(),
+        }
     }
 
     /// Next token and its 1-based line.
@@ -275,7 +315,9 @@ impl<'a> Lexer<'a> {
     }
 
     fn expect_any(&mut self, what: &str) -> Result<(usize, &'a str), BvhError> {
-        self.next().ok_or_else(|| BvhError::UnexpectedEof { expected: what.to_string() })
+        self.next().ok_or_else(|| BvhError::UnexpectedEof {
+            expected: what.to_string(),
+        })
     }
 
     fn expect_kw(&mut self, kw: &str) -> Result<usize, BvhError> {
@@ -283,7 +325,11 @@ impl<'a> Lexer<'a> {
         if t.eq_ignore_ascii_case(kw) {
             Ok(line)
         } else {
-            Err(BvhError::Unexpected { line, found: t.to_string(), expected: format!("'{kw}'") })
+            Err(BvhError::Unexpected {
+                line,
+                found: t.to_string(),
+                expected: format!("'{kw}'"),
+            })
         }
     }
 
@@ -294,7 +340,10 @@ impl<'a> Lexer<'a> {
 
     fn count(&mut self, what: &str) -> Result<(usize, usize), BvhError> {
         let (line, t) = self.expect_any(what)?;
-        let n = t.parse::<usize>().map_err(|_| BvhError::BadNumber { line, token: t.to_string() })?;
+        let n = t.parse::<usize>().map_err(|_| BvhError::BadNumber {
+            line,
+            token: t.to_string(),
+        })?;
         Ok((line, n))
     }
 
@@ -307,13 +356,19 @@ impl<'a> Lexer<'a> {
 fn parse_f64(t: &str, line: usize) -> Result<f64, BvhError> {
     match t.parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v),
-        _ => Err(BvhError::BadNumber { line, token: t.to_string() }),
+        _ => Err(BvhError::BadNumber {
+            line,
+            token: t.to_string(),
+        }),
     }
 }
 
 enum Open {
     Joint(usize),
-    EndSite { offset: Option<[f64; 3]>, owner: usize },
+    EndSite {
+        offset: Option<[f64; 3]>,
+        owner: usize,
+    },
 }
 
 /// Parse the HIERARCHY section (everything up to, not including, MOTION). Returns the joints and
@@ -343,7 +398,10 @@ fn parse_hierarchy_section(lx: &mut Lexer) -> Result<(Vec<Joint>, usize), BvhErr
             Open::EndSite { offset, owner } => {
                 if tok.eq_ignore_ascii_case("OFFSET") {
                     if offset.is_some() {
-                        return Err(BvhError::Structure { line, message: "End Site has two OFFSETs".into() });
+                        return Err(BvhError::Structure {
+                            line,
+                            message: "End Site has two OFFSETs".into(),
+                        });
                     }
                     let (_, x) = lx.number("OFFSET x")?;
                     let (_, y) = lx.number("OFFSET y")?;
@@ -353,7 +411,10 @@ fn parse_hierarchy_section(lx: &mut Lexer) -> Result<(Vec<Joint>, usize), BvhErr
                     let owner = *owner;
                     let off = offset.unwrap_or([0.0; 3]);
                     let Some(j) = joints.get_mut(owner) else {
-                        return Err(BvhError::Structure { line, message: "End Site without joint".into() });
+                        return Err(BvhError::Structure {
+                            line,
+                            message: "End Site without joint".into(),
+                        });
                     };
                     if j.end_site.is_some() {
                         return Err(BvhError::Structure {
@@ -395,18 +456,27 @@ fn parse_hierarchy_section(lx: &mut Lexer) -> Result<(Vec<Joint>, usize), BvhErr
                     if joints.len() > ji + 1 {
                         return Err(BvhError::Structure {
                             line,
-                            message: format!("CHANNELS of joint '{}' after its child joints", joints[ji].name),
+                            message: format!(
+                                "CHANNELS of joint '{}' after its child joints",
+                                joints[ji].name
+                            ),
                         });
                     }
                     let (cline, n) = lx.count("channel count")?;
                     let mut chans = Vec::new();
                     for _ in 0..n.min(64) {
                         let (l, t) = lx.expect_any("channel name")?;
-                        let c = Channel::from_name(t).ok_or_else(|| BvhError::BadChannel { line: l, token: t.to_string() })?;
+                        let c = Channel::from_name(t).ok_or_else(|| BvhError::BadChannel {
+                            line: l,
+                            token: t.to_string(),
+                        })?;
                         if chans.contains(&c) {
                             return Err(BvhError::ChannelCount {
                                 line: l,
-                                message: format!("channel {c} repeated in joint '{}'", joints[ji].name),
+                                message: format!(
+                                    "channel {c} repeated in joint '{}'",
+                                    joints[ji].name
+                                ),
                             });
                         }
                         chans.push(c);
@@ -427,7 +497,10 @@ fn parse_hierarchy_section(lx: &mut Lexer) -> Result<(Vec<Joint>, usize), BvhErr
                     if !has_offset[ji] {
                         return Err(BvhError::Structure {
                             line,
-                            message: format!("joint '{}' has no OFFSET before its children", joints[ji].name),
+                            message: format!(
+                                "joint '{}' has no OFFSET before its children",
+                                joints[ji].name
+                            ),
                         });
                     }
                     joints.push(Joint {
@@ -445,7 +518,10 @@ fn parse_hierarchy_section(lx: &mut Lexer) -> Result<(Vec<Joint>, usize), BvhErr
                 } else if tok.eq_ignore_ascii_case("End") {
                     lx.expect_kw("Site")?;
                     lx.expect_kw("{")?;
-                    stack.push(Open::EndSite { offset: None, owner: ji });
+                    stack.push(Open::EndSite {
+                        offset: None,
+                        owner: ji,
+                    });
                 } else if tok == "}" {
                     if !has_offset[ji] {
                         return Err(BvhError::Structure {
@@ -486,9 +562,17 @@ impl Bvh {
             }
             Some((_, t)) if t.eq_ignore_ascii_case("MOTION") => {}
             Some((line, t)) => {
-                return Err(BvhError::Unexpected { line, found: t.to_string(), expected: "'MOTION'".into() })
+                return Err(BvhError::Unexpected {
+                    line,
+                    found: t.to_string(),
+                    expected: "'MOTION'".into(),
+                })
             }
-            None => return Err(BvhError::UnexpectedEof { expected: "'MOTION'".into() }),
+            None => {
+                return Err(BvhError::UnexpectedEof {
+                    expected: "'MOTION'".into(),
+                })
+            }
         }
         let (frames, _) = parse_motion_header(&mut lx)?;
         let (frame_time, ft_line) = parse_frame_time(&mut lx)?;
@@ -522,15 +606,33 @@ impl Bvh {
             }
             let n = motion.len() - start;
             if n != num_channels {
-                return Err(BvhError::FrameWidth { line: li + 1, expected: num_channels, found: n });
+                return Err(BvhError::FrameWidth {
+                    line: li + 1,
+                    expected: num_channels,
+                    found: n,
+                });
             }
             found += 1;
         }
         if found < frames && num_channels > 0 {
-            return Err(BvhError::TooFewFrames { expected: frames, found });
+            return Err(BvhError::TooFewFrames {
+                expected: frames,
+                found,
+            });
         }
-        let bvh = Bvh { joints, frame_time, num_channels, motion };
-        Ok((bvh, ParseReport { ignored_data_lines: ignored, header_frames: frames }))
+        let bvh = Bvh {
+            joints,
+            frame_time,
+            num_channels,
+            motion,
+        };
+        Ok((
+            bvh,
+            ParseReport {
+                ignored_data_lines: ignored,
+                header_frames: frames,
+            },
+        ))
     }
 
     /// Parse a HIERARCHY section only (as written by [`Bvh::hierarchy_text`]); the result has
@@ -554,7 +656,12 @@ impl Bvh {
                 })
             }
         }
-        Ok(Bvh { joints, frame_time, num_channels, motion: Vec::new() })
+        Ok(Bvh {
+            joints,
+            frame_time,
+            num_channels,
+            motion: Vec::new(),
+        })
     }
 
     /// Read and parse a file; the error names the file.
@@ -592,7 +699,9 @@ impl Bvh {
     pub fn frame_mut(&mut self, i: usize) -> &mut [f64] {
         let nc = self.num_channels;
         let s = i.saturating_mul(nc);
-        self.motion.get_mut(s..s.saturating_add(nc)).unwrap_or(&mut [])
+        self.motion
+            .get_mut(s..s.saturating_add(nc))
+            .unwrap_or(&mut [])
     }
 
     /// Frames per second (0 when the frame time is not positive).
@@ -607,10 +716,11 @@ impl Bvh {
     /// Index of the joint called `name`: an exact match first, otherwise the first joint whose
     /// name without namespace prefix (see [`base_name`]) equals `name`.
     pub fn joint_index(&self, name: &str) -> Option<usize> {
-        self.joints
-            .iter()
-            .position(|j| j.name == name)
-            .or_else(|| self.joints.iter().position(|j| j.base_name() == base_name(name)))
+        self.joints.iter().position(|j| j.name == name).or_else(|| {
+            self.joints
+                .iter()
+                .position(|j| j.base_name() == base_name(name))
+        })
     }
 
     /// Rotation order of joint `joint` (see [`Joint::rotation_order`]).
@@ -647,21 +757,38 @@ impl Bvh {
     /// Check internal consistency (channel columns within range and not overlapping, parents
     /// before children, motion length a multiple of the channel count).
     pub fn validate(&self) -> Result<(), BvhError> {
-        let err = |m: String| Err(BvhError::Structure { line: 0, message: m });
+        let err = |m: String| {
+            Err(BvhError::Structure {
+                line: 0,
+                message: m,
+            })
+        };
         if self.joints.is_empty() {
             return err("no joints".into());
         }
         let mut used = vec![false; self.num_channels];
         for (i, j) in self.joints.iter().enumerate() {
             match j.parent {
-                None if i != 0 => return err(format!("joint '{}' has no parent but is not the root", j.name)),
-                Some(p) if p >= i => return err(format!("joint '{}' has parent {p} not before it", j.name)),
+                None if i != 0 => {
+                    return err(format!(
+                        "joint '{}' has no parent but is not the root",
+                        j.name
+                    ))
+                }
+                Some(p) if p >= i => {
+                    return err(format!("joint '{}' has parent {p} not before it", j.name))
+                }
                 _ => {}
             }
             for k in 0..j.channels.len() {
                 match used.get_mut(j.channel_start + k) {
                     Some(u) if !*u => *u = true,
-                    _ => return err(format!("joint '{}' channel columns out of range or shared", j.name)),
+                    _ => {
+                        return err(format!(
+                            "joint '{}' channel columns out of range or shared",
+                            j.name
+                        ))
+                    }
                 }
             }
         }
@@ -682,7 +809,9 @@ impl Bvh {
             .joints
             .iter()
             .enumerate()
-            .filter(|(i, j)| j.parent.is_none() || j.parent.is_some_and(|p| p >= self.joints.len() || p == *i))
+            .filter(|(i, j)| {
+                j.parent.is_none() || j.parent.is_some_and(|p| p >= self.joints.len() || p == *i)
+            })
             .map(|(i, _)| (i, 0))
             .rev()
             .collect();
@@ -737,7 +866,11 @@ impl Bvh {
             indent(s, d);
             s.push_str("{\n");
             indent(s, d + 1);
-            let _ = writeln!(s, "OFFSET {} {} {}", jt.offset[0], jt.offset[1], jt.offset[2]);
+            let _ = writeln!(
+                s,
+                "OFFSET {} {} {}",
+                jt.offset[0], jt.offset[1], jt.offset[2]
+            );
             if !jt.channels.is_empty() || d == 0 {
                 indent(s, d + 1);
                 let _ = write!(s, "CHANNELS {}", jt.channels.len());
@@ -766,7 +899,11 @@ impl Bvh {
         let mut s = String::with_capacity(self.motion.len() * 10 + 4096);
         self.write_hierarchy(&mut s);
         let frames = self.frames();
-        let _ = writeln!(s, "MOTION\nFrames: {frames}\nFrame Time: {}", self.frame_time);
+        let _ = writeln!(
+            s,
+            "MOTION\nFrames: {frames}\nFrame Time: {}",
+            self.frame_time
+        );
         let order = self.traversal();
         let cols: Vec<usize> = order
             .iter()
@@ -794,7 +931,11 @@ fn parse_motion_header(lx: &mut Lexer) -> Result<(usize, usize), BvhError> {
     let (line, t) = lx.expect_any("'Frames:'")?;
     let lower = t.to_ascii_lowercase();
     if !lower.starts_with("frames") {
-        return Err(BvhError::Unexpected { line, found: t.to_string(), expected: "'Frames:'".into() });
+        return Err(BvhError::Unexpected {
+            line,
+            found: t.to_string(),
+            expected: "'Frames:'".into(),
+        });
     }
     let rest = &t["frames".len()..];
     let rest = rest.strip_prefix(':').unwrap_or(rest);
@@ -808,9 +949,10 @@ fn parse_motion_header(lx: &mut Lexer) -> Result<(usize, usize), BvhError> {
         let _ = l;
         n
     };
-    let n = num_tok
-        .parse::<usize>()
-        .map_err(|_| BvhError::BadNumber { line: lx.line + 1, token: num_tok.to_string() })?;
+    let n = num_tok.parse::<usize>().map_err(|_| BvhError::BadNumber {
+        line: lx.line + 1,
+        token: num_tok.to_string(),
+    })?;
     Ok((n, line))
 }
 
@@ -819,7 +961,11 @@ fn parse_frame_time(lx: &mut Lexer) -> Result<(f64, usize), BvhError> {
     let (l2, t) = lx.expect_any("'Time:'")?;
     let lower = t.to_ascii_lowercase();
     if !lower.starts_with("time") {
-        return Err(BvhError::Unexpected { line: l2, found: t.to_string(), expected: "'Time:'".into() });
+        return Err(BvhError::Unexpected {
+            line: l2,
+            found: t.to_string(),
+            expected: "'Time:'".into(),
+        });
     }
     let rest = &t["time".len()..];
     let rest = rest.strip_prefix(':').unwrap_or(rest);
@@ -835,7 +981,10 @@ fn parse_frame_time(lx: &mut Lexer) -> Result<(f64, usize), BvhError> {
     let _ = line;
     let ft = parse_f64(vt, vl)?;
     if ft <= 0.0 {
-        return Err(BvhError::BadFrameTime { line: vl, value: ft });
+        return Err(BvhError::BadFrameTime {
+            line: vl,
+            value: ft,
+        });
     }
     Ok((ft, lx.line + 1))
 }
@@ -873,7 +1022,13 @@ mod tests {
         assert_eq!(b.frames(), 1);
         assert_eq!(r.ignored_data_lines, 1);
         let fewer = SIMPLE.replace("Frames: 2", "Frames: 3");
-        assert!(matches!(Bvh::parse(&fewer), Err(BvhError::TooFewFrames { expected: 3, found: 2 })));
+        assert!(matches!(
+            Bvh::parse(&fewer),
+            Err(BvhError::TooFewFrames {
+                expected: 3,
+                found: 2
+            })
+        ));
         let wide = SIMPLE.replace("9 8 7 6 5 4 3 2 1", "9 8 7 6 5 4 3 2");
         let e = Bvh::parse(&wide).unwrap_err();
         assert!(e.to_string().contains("line 21"), "{e}");

@@ -15,7 +15,11 @@ pub fn poses_to_bvh(model: &Model<'_>, poses: &Poses) -> Result<String> {
     let joints = sk
         .pose_joints
         .split('\n')
-        .map(|n| template.joint_index(n).with_context(|| format!("model skeleton has no joint {n}")))
+        .map(|n| {
+            template
+                .joint_index(n)
+                .with_context(|| format!("model skeleton has no joint {n}"))
+        })
         .collect::<Result<Vec<_>>>()?;
     let layout = PoseLayout::from_indices(&template, joints)?;
     let constant: Vec<f64> = (0..sk.constant_frame.rows as usize)

@@ -40,7 +40,12 @@ pub struct SkeletonMeta {
 impl BlobMeta {
     /// The StyleGestures feature recipe (20 fps, 27 log-mel bands up to 8 kHz, n_fft 2048)
     /// with identity scalers for `pose_dim` pose and `control_dim` control features.
-    pub fn stylegestures_default(sample_rate: u32, pad: sw::PadMode, pose_dim: usize, control_dim: usize) -> Self {
+    pub fn stylegestures_default(
+        sample_rate: u32,
+        pad: sw::PadMode,
+        pose_dim: usize,
+        control_dim: usize,
+    ) -> Self {
         let power_floor = 1e-10f32;
         BlobMeta {
             sample_rate,
@@ -66,7 +71,12 @@ impl BlobMeta {
     /// Recomputes the standardised silence frame from the control scalers.
     pub fn update_silence(&mut self) {
         let floor = self.power_floor.ln();
-        self.silence = self.control_mean.iter().zip(&self.control_std).map(|(m, s)| (floor - m) / s).collect();
+        self.silence = self
+            .control_mean
+            .iter()
+            .zip(&self.control_std)
+            .map(|(m, s)| (floor - m) / s)
+            .collect();
     }
 }
 
@@ -109,9 +119,18 @@ fn fold_step(p: &FlowParams, k: usize, quant: Quant) -> Result<OwnedStep> {
         sw::CellType::Gru => 3,
     };
     let z2 = d - d / 2;
-    ensure!(s.actnorm_bias.len() == d && s.actnorm_logs.len() == d, "step {k}: ActNorm must have {d} values");
-    ensure!(s.log_s.len() == d && s.sign_s.len() == d && s.perm.len() == d, "step {k}: 1x1 map must be {d} wide");
-    ensure!(s.l.len() == d * d && s.u.len() == d * d, "step {k}: l and u must be {d}x{d}");
+    ensure!(
+        s.actnorm_bias.len() == d && s.actnorm_logs.len() == d,
+        "step {k}: ActNorm must have {d} values"
+    );
+    ensure!(
+        s.log_s.len() == d && s.sign_s.len() == d && s.perm.len() == d,
+        "step {k}: 1x1 map must be {d} wide"
+    );
+    ensure!(
+        s.l.len() == d * d && s.u.len() == d * d,
+        "step {k}: l and u must be {d}x{d}"
+    );
     let mut seen = vec![false; d];
     for &j in &s.perm {
         ensure!(j < d && !seen[j], "step {k}: P is not a permutation");
@@ -132,8 +151,16 @@ fn fold_step(p: &FlowParams, k: usize, quant: Quant) -> Result<OwnedStep> {
     let mut layers = Vec::new();
     for (l, layer) in s.layers.iter().enumerate() {
         let input = if l == 0 { d / 2 + p.cond_dim() } else { h };
-        ensure!(layer.w_ih.len() == gates * h * input, "step {k} layer {l}: w_ih must be [{}, {input}]", gates * h);
-        ensure!(layer.w_hh.len() == gates * h * h, "step {k} layer {l}: w_hh must be [{}, {h}]", gates * h);
+        ensure!(
+            layer.w_ih.len() == gates * h * input,
+            "step {k} layer {l}: w_ih must be [{}, {input}]",
+            gates * h
+        );
+        ensure!(
+            layer.w_hh.len() == gates * h * h,
+            "step {k} layer {l}: w_hh must be [{}, {h}]",
+            gates * h
+        );
         layers.push([
             OwnedTensor::quantize(gates * h, input, &layer.w_ih, dt)?,
             OwnedTensor::quantize(gates * h, h, &layer.w_hh, dt)?,
@@ -141,7 +168,11 @@ fn fold_step(p: &FlowParams, k: usize, quant: Quant) -> Result<OwnedStep> {
             OwnedTensor::vector(&layer.b_hh)?,
         ]);
     }
-    ensure!(s.out_w.len() == 2 * z2 * h, "step {k}: output layer must be [{}, {h}]", 2 * z2);
+    ensure!(
+        s.out_w.len() == 2 * z2 * h,
+        "step {k}: output layer must be [{}, {h}]",
+        2 * z2
+    );
     Ok(OwnedStep {
         // The folded inverse is small (D x D) and sensitive: it stays f32.
         inverse: OwnedTensor::quantize(d, d, &folded, DType::F32)?,
@@ -159,9 +190,15 @@ fn fold_step(p: &FlowParams, k: usize, quant: Quant) -> Result<OwnedStep> {
 /// Builds the blob bytes (validated, with checksum).
 pub fn build_blob(p: &FlowParams, meta: &BlobMeta, quant: Quant) -> Result<Vec<u8>> {
     if p.steps.is_empty() || p.steps.len() > sw::MAX_STEPS {
-        bail!("a model needs 1..={} flow steps, this one has {}", sw::MAX_STEPS, p.steps.len());
+        bail!(
+            "a model needs 1..={} flow steps, this one has {}",
+            sw::MAX_STEPS,
+            p.steps.len()
+        );
     }
-    let steps: Vec<OwnedStep> = (0..p.steps.len()).map(|k| fold_step(p, k, quant)).collect::<Result<_>>()?;
+    let steps: Vec<OwnedStep> = (0..p.steps.len())
+        .map(|k| fold_step(p, k, quant))
+        .collect::<Result<_>>()?;
     let vec = |v: &[f32]| OwnedTensor::vector(v);
     let (pm, ps, cm, cs, si) = (
         vec(&meta.pose_mean)?,
@@ -180,7 +217,12 @@ pub fn build_blob(p: &FlowParams, meta: &BlobMeta, quant: Quant) -> Result<Vec<u
     for st in &steps {
         let mut layers = heapless::Vec::new();
         for [w_ih, w_hh, b_ih, b_hh] in &st.layers {
-            let layer = sw::RnnLayer { w_ih: w_ih.view(), w_hh: w_hh.view(), b_ih: b_ih.view(), b_hh: b_hh.view() };
+            let layer = sw::RnnLayer {
+                w_ih: w_ih.view(),
+                w_hh: w_hh.view(),
+                b_ih: b_ih.view(),
+                b_hh: b_hh.view(),
+            };
             if layers.push(layer).is_err() {
                 bail!("a model may have at most {} RNN layers", sw::MAX_LAYERS);
             }

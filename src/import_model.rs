@@ -34,20 +34,33 @@ pub struct ImportOptions {
 
 /// Scalers read from JSON (`{"pose_mean": [..], ...}`) or .npz with the same keys.
 fn read_scalers(path: &Path, meta: &mut BlobMeta) -> Result<()> {
-    let is_npz = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npz"));
+    let is_npz = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("npz"));
     let mut get: Box<dyn FnMut(&str) -> Result<Vec<f32>>> = if is_npz {
         let arrays = crate::npyio::read_npz(path)?;
         Box::new(move |k: &str| {
-            arrays.get(k).map(|a| a.data.clone()).with_context(|| format!("{}: no array {k}", path.display()))
+            arrays
+                .get(k)
+                .map(|a| a.data.clone())
+                .with_context(|| format!("{}: no array {k}", path.display()))
         })
     } else {
-        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-        let v: serde_json::Value =
-            serde_json::from_str(&text).with_context(|| format!("{}: not valid JSON", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot read", path.display()))?;
+        let v: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not valid JSON", path.display()))?;
         Box::new(move |k: &str| {
-            let arr = v.get(k).and_then(|a| a.as_array()).with_context(|| format!("{}: no array {k}", path.display()))?;
+            let arr = v
+                .get(k)
+                .and_then(|a| a.as_array())
+                .with_context(|| format!("{}: no array {k}", path.display()))?;
             arr.iter()
-                .map(|x| x.as_f64().map(|f| f as f32).with_context(|| format!("{}: {k} holds a non-number", path.display())))
+                .map(|x| {
+                    x.as_f64()
+                        .map(|f| f as f32)
+                        .with_context(|| format!("{}: {k} holds a non-number", path.display()))
+                })
                 .collect()
         })
     };
@@ -60,7 +73,11 @@ fn read_scalers(path: &Path, meta: &mut BlobMeta) -> Result<()> {
     ] {
         let v = get(key)?;
         if v.len() != len {
-            bail!("{}: {key} has {} values, the model needs {len}", path.display(), v.len());
+            bail!(
+                "{}: {key} has {} values, the model needs {len}",
+                path.display(),
+                v.len()
+            );
         }
         *slot = v;
     }
@@ -70,12 +87,24 @@ fn read_scalers(path: &Path, meta: &mut BlobMeta) -> Result<()> {
 
 /// Skeleton and pose names from a BVH: the GENEA joints in the reference's order (reverse
 /// hierarchy order), which must match the model's pose dimension.
-pub fn skeleton_from_bvh(bvh: &Bvh, pose_dim: usize, what: &str) -> Result<(SkeletonMeta, Vec<String>)> {
-    let layout = PoseLayout::reference_order(bvh, &GENEA_JOINTS).with_context(|| format!("{what}: skeleton"))?;
+pub fn skeleton_from_bvh(
+    bvh: &Bvh,
+    pose_dim: usize,
+    what: &str,
+) -> Result<(SkeletonMeta, Vec<String>)> {
+    let layout = PoseLayout::reference_order(bvh, &GENEA_JOINTS)
+        .with_context(|| format!("{what}: skeleton"))?;
     if layout.dim() != pose_dim {
-        bail!("{what}: the skeleton's {} pose features do not match the model's {pose_dim}", layout.dim());
+        bail!(
+            "{what}: the skeleton's {} pose features do not match the model's {pose_dim}",
+            layout.dim()
+        );
     }
-    let pose_joints = layout.joints.iter().map(|&j| bvh.joints[j].name.clone()).collect();
+    let pose_joints = layout
+        .joints
+        .iter()
+        .map(|&j| bvh.joints[j].name.clone())
+        .collect();
     let meta = SkeletonMeta {
         hierarchy: bvh.hierarchy_text(),
         frame_time: 0.05,
@@ -102,26 +131,55 @@ pub fn import_torch(checkpoint: &Path, opts: &ImportOptions) -> Result<Vec<u8>> 
         lookahead: hp.n_lookahead,
     };
     let get = |k: &str| sd.get(k).map(|t| (t.shape.clone(), &t.data[..]));
-    let flow = flow_from_state_dict(&get, layout).with_context(|| format!("{}", checkpoint.display()))?;
+    let flow =
+        flow_from_state_dict(&get, layout).with_context(|| format!("{}", checkpoint.display()))?;
     if flow.steps.len() != hp.k {
-        bail!("{}: checkpoint has {} flow steps, hparams say K = {}", checkpoint.display(), flow.steps.len(), hp.k);
+        bail!(
+            "{}: checkpoint has {} flow steps, hparams say K = {}",
+            checkpoint.display(),
+            flow.steps.len(),
+            hp.k
+        );
     }
     if flow.hidden != hp.hidden_channels {
-        bail!("{}: checkpoint has hidden size {}, hparams say {}", checkpoint.display(), flow.hidden, hp.hidden_channels);
+        bail!(
+            "{}: checkpoint has hidden size {}, hparams say {}",
+            checkpoint.display(),
+            flow.hidden,
+            hp.hidden_channels
+        );
     }
     if opts.sample_rate % hp.framerate != 0 {
-        bail!("sample rate {} is not a multiple of the frame rate {}", opts.sample_rate, hp.framerate);
+        bail!(
+            "sample rate {} is not a multiple of the frame rate {}",
+            opts.sample_rate,
+            hp.framerate
+        );
     }
-    let mut meta = BlobMeta::stylegestures_default(opts.sample_rate, opts.pad, flow.pose_dim, flow.control_dim);
+    let mut meta = BlobMeta::stylegestures_default(
+        opts.sample_rate,
+        opts.pad,
+        flow.pose_dim,
+        flow.control_dim,
+    );
     meta.fps = u16::try_from(hp.framerate)?;
-    let mut notes = vec![format!("imported from {}", checkpoint.file_name().unwrap_or_default().to_string_lossy())];
+    let mut notes = vec![format!(
+        "imported from {}",
+        checkpoint.file_name().unwrap_or_default().to_string_lossy()
+    )];
     match &opts.scalers {
         Some(p) => read_scalers(p, &mut meta)?,
-        None => notes.push("identity scalers (no --scalers given): control must be pre-standardised for exact use".into()),
+        None => notes.push(
+            "identity scalers (no --scalers given): control must be pre-standardised for exact use"
+                .into(),
+        ),
     }
     let bvh = match &opts.skeleton {
         SkeletonChoice::None => None,
-        SkeletonChoice::Bundled => Some((Bvh::parse(GENEA_SKELETON_BVH)?, "bundled skeleton".to_string())),
+        SkeletonChoice::Bundled => Some((
+            Bvh::parse(GENEA_SKELETON_BVH)?,
+            "bundled skeleton".to_string(),
+        )),
         SkeletonChoice::File(p) => Some((Bvh::from_file(p)?, p.display().to_string())),
     };
     if let Some((bvh, what)) = bvh {

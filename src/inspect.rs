@@ -18,8 +18,13 @@ pub fn describe(model: &Model<'_>) -> serde_json::Value {
     let d = &b.dims;
     let f = &b.features;
     let s = model.sizes();
-    let quant = b.steps.first().and_then(|st| st.layers.first()).map(|l| dtype_name(l.w_ih.dtype()));
-    let identity = |m: &stylegestures_weights::Tensor<'_>, sd: &stylegestures_weights::Tensor<'_>| {
+    let quant = b
+        .steps
+        .first()
+        .and_then(|st| st.layers.first())
+        .map(|l| dtype_name(l.w_ih.dtype()));
+    let identity = |m: &stylegestures_weights::Tensor<'_>,
+                    sd: &stylegestures_weights::Tensor<'_>| {
         (0..m.rows as usize).all(|i| m.get(i) == Some(0.0) && sd.get(i) == Some(1.0))
     };
     json!({
@@ -71,8 +76,20 @@ pub fn describe_text(model: &Model<'_>) -> String {
         out.push_str(&format!("{k:<24} {s}\n"));
     };
     for k in [
-        "format_version", "pose_dim", "control_dim", "seqlen", "lookahead", "flow_steps", "hidden", "layers",
-        "cell", "prior", "cond_dim", "weights", "weights_bytes", "arena_bytes",
+        "format_version",
+        "pose_dim",
+        "control_dim",
+        "seqlen",
+        "lookahead",
+        "flow_steps",
+        "hidden",
+        "layers",
+        "cell",
+        "prior",
+        "cond_dim",
+        "weights",
+        "weights_bytes",
+        "arena_bytes",
     ] {
         line(&mut out, k, &v[k]);
     }
@@ -85,11 +102,20 @@ pub fn describe_text(model: &Model<'_>) -> String {
         out.push_str("scalers                  from training data\n");
     }
     match &v["skeleton"] {
-        serde_json::Value::Null => out.push_str("skeleton                 none (synth can only write raw features)\n"),
+        serde_json::Value::Null => {
+            out.push_str("skeleton                 none (synth can only write raw features)\n")
+        }
         sk => out.push_str(&format!(
             "skeleton                 {} channels, pose joints: {}\n",
             sk["channels"],
-            sk["pose_joints"].as_array().map(|a| a.iter().filter_map(|j| j.as_str()).collect::<Vec<_>>().join(" ")).unwrap_or_default()
+            sk["pose_joints"]
+                .as_array()
+                .map(|a| a
+                    .iter()
+                    .filter_map(|j| j.as_str())
+                    .collect::<Vec<_>>()
+                    .join(" "))
+                .unwrap_or_default()
         )),
     }
     if let Some(n) = v["notes"].as_str().filter(|n| !n.is_empty()) {

@@ -7,7 +7,11 @@ use stylegestures::export::Quant;
 use stylegestures::{bench, fsutil, import_model, inspect, npyio, synthesis};
 
 #[derive(Parser)]
-#[command(name = "stylegestures", version, about = "Speech to upper-body gesture motion (StyleGestures / MoGlow), one frame at a time")]
+#[command(
+    name = "stylegestures",
+    version,
+    about = "Speech to upper-body gesture motion (StyleGestures / MoGlow), one frame at a time"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -118,7 +122,16 @@ enum Command {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Synth { speech, output, model, temperature, seed, control_npy, z_npy, raw_out } => {
+        Command::Synth {
+            speech,
+            output,
+            model,
+            temperature,
+            seed,
+            control_npy,
+            z_npy,
+            raw_out,
+        } => {
             let bytes = synthesis::load_model_bytes(model.as_deref())?;
             let m = synthesis::model(&bytes)?;
             let poses = if let Some(c) = &control_npy {
@@ -127,7 +140,9 @@ fn run(cli: Cli) -> Result<()> {
                 synthesis::synth_control(&m, &control, z.as_ref(), seed, temperature)
                     .with_context(|| format!("{}", c.display()))?
             } else {
-                let Some(speech) = &speech else { bail!("give a speech WAV (or --control-npy)") };
+                let Some(speech) = &speech else {
+                    bail!("give a speech WAV (or --control-npy)")
+                };
                 if output.is_none() && raw_out.is_none() {
                     bail!("give an output file with -o OUT.bvh (or --raw-out P.npy)");
                 }
@@ -144,12 +159,18 @@ fn run(cli: Cli) -> Result<()> {
                 bail!("give an output: -o OUT.bvh and/or --raw-out P.npy");
             }
         }
-        Command::Features { speech, output, sample_rate, pad } => {
+        Command::Features {
+            speech,
+            output,
+            sample_rate,
+            pad,
+        } => {
             let audio = stylegestures::audio::read_wav(&speech)?;
             let rate = sample_rate.unwrap_or(audio.sample_rate);
             let cfg = stylegestures::features::stylegestures_mel_config(rate, pad.into())
                 .with_context(|| format!("{}", speech.display()))?;
-            let mel = stylegestures::audio::log_mel(&audio, &cfg).with_context(|| format!("{}", speech.display()))?;
+            let mel = stylegestures::audio::log_mel(&audio, &cfg)
+                .with_context(|| format!("{}", speech.display()))?;
             npyio::write_npy(&output, &[mel.len() / cfg.n_mels, cfg.n_mels], &mel)?;
         }
         Command::Inspect { model, json } => {
@@ -161,7 +182,18 @@ fn run(cli: Cli) -> Result<()> {
                 print!("{}", inspect::describe_text(&m));
             }
         }
-        Command::ImportTorch { checkpoint, hparams, output, quant, sample_rate, pad, scalers, skeleton, no_skeleton, notes } => {
+        Command::ImportTorch {
+            checkpoint,
+            hparams,
+            output,
+            quant,
+            sample_rate,
+            pad,
+            scalers,
+            skeleton,
+            no_skeleton,
+            notes,
+        } => {
             let opts = import_model::ImportOptions {
                 hparams,
                 quant,
@@ -171,7 +203,10 @@ fn run(cli: Cli) -> Result<()> {
                 skeleton: if no_skeleton {
                     import_model::SkeletonChoice::None
                 } else {
-                    skeleton.map_or(import_model::SkeletonChoice::Bundled, import_model::SkeletonChoice::File)
+                    skeleton.map_or(
+                        import_model::SkeletonChoice::Bundled,
+                        import_model::SkeletonChoice::File,
+                    )
                 },
                 notes,
             };
@@ -179,7 +214,12 @@ fn run(cli: Cli) -> Result<()> {
             fsutil::write_atomic(&output, &blob)?;
             eprintln!("wrote {} ({} bytes)", output.display(), blob.len());
         }
-        Command::Bench { model, frames, warmup, json } => {
+        Command::Bench {
+            model,
+            frames,
+            warmup,
+            json,
+        } => {
             let bytes = synthesis::load_model_bytes(model.as_deref())?;
             let m = synthesis::model(&bytes)?;
             let r = bench::bench(&m, frames, warmup)?;
@@ -188,7 +228,10 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 println!("frames                 {}", r.frames);
                 println!("per-frame ms (median)  {:.4}", r.per_frame_ms_median);
-                println!("per-frame ms (p10/p90) {:.4} / {:.4}", r.per_frame_ms_p10, r.per_frame_ms_p90);
+                println!(
+                    "per-frame ms (p10/p90) {:.4} / {:.4}",
+                    r.per_frame_ms_p10, r.per_frame_ms_p90
+                );
                 println!("real-time factor       {:.5}  (compute / audio time; < 1 is faster than real time)", r.real_time_factor);
                 println!("arena bytes            {}", r.arena_bytes);
                 println!("weight bytes           {}", r.weights_bytes);

@@ -31,12 +31,19 @@ pub fn parse_npy(bytes: &[u8]) -> Result<Array> {
     let dtype = npy.dtype().descr();
     let data: Vec<f32> = match dtype.trim_matches('\'') {
         "<f4" => npy.into_vec::<f32>()?,
-        "<f8" => npy.into_vec::<f64>()?.into_iter().map(|v| v as f32).collect(),
+        "<f8" => npy
+            .into_vec::<f64>()?
+            .into_iter()
+            .map(|v| v as f32)
+            .collect(),
         other => bail!("unsupported dtype {other} (expected float32 or float64)"),
     };
     let expected: usize = shape.iter().product();
     if data.len() != expected {
-        bail!("array data is truncated: {} of {expected} values", data.len());
+        bail!(
+            "array data is truncated: {} of {expected} values",
+            data.len()
+        );
     }
     Ok(Array { shape, data })
 }
@@ -49,14 +56,18 @@ pub fn read_npy(path: &Path) -> Result<Array> {
 
 /// Reads every float array of an .npz archive (others are skipped).
 pub fn read_npz(path: &Path) -> Result<BTreeMap<String, Array>> {
-    let file = std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
-    let mut zip = zip::ZipArchive::new(file).with_context(|| format!("{}: not an .npz archive", path.display()))?;
+    let file =
+        std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
+    let mut zip = zip::ZipArchive::new(file)
+        .with_context(|| format!("{}: not an .npz archive", path.display()))?;
     let mut out = BTreeMap::new();
     for i in 0..zip.len() {
         let mut entry = zip.by_index(i)?;
         let name = entry.name().trim_end_matches(".npy").to_string();
         let mut bytes = Vec::new();
-        entry.read_to_end(&mut bytes).with_context(|| format!("{}: entry {name}", path.display()))?;
+        entry
+            .read_to_end(&mut bytes)
+            .with_context(|| format!("{}: entry {name}", path.display()))?;
         if let Ok(a) = parse_npy(&bytes) {
             out.insert(name, a);
         }
@@ -68,7 +79,11 @@ pub fn read_npz(path: &Path) -> Result<BTreeMap<String, Array>> {
 pub fn npy_bytes(shape: &[usize], data: &[f32]) -> Result<Vec<u8>> {
     let mut buf = Vec::new();
     let shape: Vec<u64> = shape.iter().map(|&d| d as u64).collect();
-    let mut w = npyz::WriteOptions::new().default_dtype().shape(&shape).writer(&mut buf).begin_nd()?;
+    let mut w = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(&shape)
+        .writer(&mut buf)
+        .begin_nd()?;
     w.extend(data.iter().copied())?;
     w.finish()?;
     Ok(buf)

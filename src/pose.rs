@@ -44,7 +44,11 @@ impl PoseLayout {
     /// `mixamorig:` style prefix is allowed) in reverse order of their appearance in the
     /// hierarchy. Errors if any is missing (naming all missing ones) or has no 3-axis rotation.
     pub fn reference_order(bvh: &Bvh, names: &[&str]) -> Result<PoseLayout> {
-        let missing: Vec<&str> = names.iter().copied().filter(|n| bvh.joint_index(n).is_none()).collect();
+        let missing: Vec<&str> = names
+            .iter()
+            .copied()
+            .filter(|n| bvh.joint_index(n).is_none())
+            .collect();
         if !missing.is_empty() {
             bail!("skeleton lacks the joint(s) {}", missing.join(", "));
         }
@@ -66,9 +70,15 @@ impl PoseLayout {
     pub fn from_indices(bvh: &Bvh, joints: Vec<usize>) -> Result<PoseLayout> {
         let mut names = Vec::with_capacity(joints.len());
         for &j in &joints {
-            let jt = bvh.joints.get(j).ok_or_else(|| anyhow!("joint index {j} out of range"))?;
+            let jt = bvh
+                .joints
+                .get(j)
+                .ok_or_else(|| anyhow!("joint index {j} out of range"))?;
             if jt.rotation_order().is_none() {
-                bail!("joint '{}' does not have three rotation channels about distinct axes", jt.name);
+                bail!(
+                    "joint '{}' does not have three rotation channels about distinct axes",
+                    jt.name
+                );
             }
             names.push(jt.name.clone());
         }
@@ -101,7 +111,10 @@ impl PoseLayout {
         self.joints
             .iter()
             .map(|&j| {
-                let jt = bvh.joints.get(j).ok_or_else(|| anyhow!("layout joint index {j} out of range"))?;
+                let jt = bvh
+                    .joints
+                    .get(j)
+                    .ok_or_else(|| anyhow!("layout joint index {j} out of range"))?;
                 let cols = jt.rotation_columns();
                 let order = jt.rotation_order();
                 match (cols, order) {
@@ -149,14 +162,20 @@ pub fn features_to_bvh(
     let cols = layout.check(template)?;
     let nc = template.num_channels;
     if constant_frame.len() != nc {
-        bail!("constant frame has {} values, the skeleton has {nc} channels", constant_frame.len());
+        bail!(
+            "constant frame has {} values, the skeleton has {nc} channels",
+            constant_frame.len()
+        );
     }
     let dim = layout.dim();
     if dim == 0 {
         bail!("pose layout has no joints");
     }
     if features.len() % dim != 0 {
-        bail!("feature length {} is not a multiple of the feature dimension {dim}", features.len());
+        bail!(
+            "feature length {} is not a multiple of the feature dimension {dim}",
+            features.len()
+        );
     }
     if !(frame_time > 0.0 && frame_time.is_finite()) {
         bail!("frame time must be positive, got {frame_time}");
@@ -179,7 +198,12 @@ pub fn features_to_bvh(
             }
         }
     }
-    Ok(Bvh { joints: template.joints.clone(), frame_time, num_channels: nc, motion })
+    Ok(Bvh {
+        joints: template.joints.clone(),
+        frame_time,
+        num_channels: nc,
+        motion,
+    })
 }
 
 /// The value used for channels that are not pose features when writing motion back: the
@@ -200,7 +224,9 @@ pub fn constant_columns(data: &[f64], dim: usize, tol: f64) -> Vec<bool> {
         return Vec::new();
     }
     let mut out = vec![true; dim];
-    let Some(first) = data.get(..dim) else { return out };
+    let Some(first) = data.get(..dim) else {
+        return out;
+    };
     for row in data.chunks_exact(dim) {
         for (k, (&v, &v0)) in row.iter().zip(first).enumerate() {
             if (v - v0).abs() > tol {
@@ -220,7 +246,10 @@ pub fn decimate(bvh: &Bvh, target_fps: f64) -> Result<Bvh> {
     }
     let src = bvh.fps();
     if src <= 0.0 || !src.is_finite() {
-        bail!("motion has no valid frame rate (frame time {})", bvh.frame_time);
+        bail!(
+            "motion has no valid frame rate (frame time {})",
+            bvh.frame_time
+        );
     }
     let ratio = src / target_fps;
     let k = ratio.round();
@@ -235,13 +264,20 @@ pub fn decimate(bvh: &Bvh, target_fps: f64) -> Result<Bvh> {
     for f in (0..bvh.frames()).step_by(k) {
         motion.extend_from_slice(bvh.frame(f));
     }
-    Ok(Bvh { joints: bvh.joints.clone(), frame_time: 1.0 / target_fps, num_channels: nc, motion })
+    Ok(Bvh {
+        joints: bvh.joints.clone(),
+        frame_time: 1.0 / target_fps,
+        num_channels: nc,
+        motion,
+    })
 }
 
 /// Set the root joint's position and rotation channels to zero in every frame.
 pub fn hip_centric(bvh: &mut Bvh) {
     let cols: Vec<usize> = match bvh.joints.first() {
-        Some(root) => (0..root.channels.len()).map(|k| root.channel_start + k).collect(),
+        Some(root) => (0..root.channels.len())
+            .map(|k| root.channel_start + k)
+            .collect(),
         None => return,
     };
     let nc = bvh.num_channels;
@@ -318,7 +354,11 @@ pub fn mirror(bvh: &Bvh) -> Result<Bvh> {
         ca.sort_by_key(|c| c.name());
         cb.sort_by_key(|c| c.name());
         if ca != cb {
-            bail!("cannot mirror: joints '{}' and '{}' have different channels", a.name, b.name);
+            bail!(
+                "cannot mirror: joints '{}' and '{}' have different channels",
+                a.name,
+                b.name
+            );
         }
         if a.channel_start + a.channels.len() > nc {
             bail!("joint '{}' channels out of range", a.name);
@@ -333,23 +373,34 @@ pub fn mirror(bvh: &Bvh) -> Result<Bvh> {
             // Positions: copy by type, X negated.
             for (k, &c) in a.channels.iter().enumerate() {
                 if c.is_position() {
-                    let Some(sc) = b.channel_index(c) else { continue };
+                    let Some(sc) = b.channel_index(c) else {
+                        continue;
+                    };
                     let v = src[sc];
                     dst[a.channel_start + k] = if c == Channel::Xposition { -v } else { v };
                 }
             }
             // Rotations.
-            let rots_a: Vec<(usize, Channel)> =
-                a.channels.iter().enumerate().filter(|(_, c)| c.is_rotation()).map(|(k, &c)| (k, c)).collect();
+            let rots_a: Vec<(usize, Channel)> = a
+                .channels
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| c.is_rotation())
+                .map(|(k, &c)| (k, c))
+                .collect();
             if rots_a.is_empty() {
                 continue;
             }
             match (a.rotation_order(), b.rotation_order()) {
                 (Some(oa), Some(ob)) if oa != ob => {
-                    let cb = b.rotation_columns().ok_or_else(|| anyhow!("joint '{}' rotation channels", b.name))?;
+                    let cb = b
+                        .rotation_columns()
+                        .ok_or_else(|| anyhow!("joint '{}' rotation channels", b.name))?;
                     let q = euler_to_quat([src[cb[0]], src[cb[1]], src[cb[2]]], ob);
                     let e = quat_to_euler(mirror_quat(q), oa);
-                    let ca = a.rotation_columns().ok_or_else(|| anyhow!("joint '{}' rotation channels", a.name))?;
+                    let ca = a
+                        .rotation_columns()
+                        .ok_or_else(|| anyhow!("joint '{}' rotation channels", a.name))?;
                     for k in 0..3 {
                         dst[ca[k]] = e[k];
                     }
@@ -357,7 +408,9 @@ pub fn mirror(bvh: &Bvh) -> Result<Bvh> {
                 _ => {
                     // Same order (or fewer than three rotations): per channel, X kept, Y/Z negated.
                     for (k, c) in rots_a {
-                        let Some(sc) = b.channel_index(c) else { continue };
+                        let Some(sc) = b.channel_index(c) else {
+                            continue;
+                        };
                         let v = src[sc];
                         dst[a.channel_start + k] = if c == Channel::Xrotation { v } else { -v };
                     }
@@ -380,7 +433,10 @@ mod tests {
     #[test]
     fn names_mirror() {
         assert_eq!(mirror_name("LeftArm").as_deref(), Some("RightArm"));
-        assert_eq!(mirror_name("mixamorig:RightHand").as_deref(), Some("mixamorig:LeftHand"));
+        assert_eq!(
+            mirror_name("mixamorig:RightHand").as_deref(),
+            Some("mixamorig:LeftHand")
+        );
         assert_eq!(mirror_name("LHipJoint").as_deref(), Some("RHipJoint"));
         assert_eq!(mirror_name("shoulder.L").as_deref(), Some("shoulder.R"));
         assert_eq!(mirror_name("LowerBack"), None);

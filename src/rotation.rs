@@ -278,15 +278,30 @@ mod tests {
         ];
         for order in ORDERS {
             for a in samples {
-                let m = explicit(order[0], a[0]) * explicit(order[1], a[1]) * explicit(order[2], a[2]);
+                let m =
+                    explicit(order[0], a[0]) * explicit(order[1], a[1]) * explicit(order[2], a[2]);
                 let q = euler_to_quat(a, order);
-                assert!(max_diff(&DMat3::from_quat(q), &m) < 1e-12, "{order:?} {a:?}");
+                assert!(
+                    max_diff(&DMat3::from_quat(q), &m) < 1e-12,
+                    "{order:?} {a:?}"
+                );
                 // glam's intrinsic EulerRot agrees with the explicit product.
-                let g = DQuat::from_euler(glam_rot(order), a[0].to_radians(), a[1].to_radians(), a[2].to_radians());
-                assert!(max_diff(&DMat3::from_quat(g), &m) < 1e-12, "glam {order:?} {a:?}");
+                let g = DQuat::from_euler(
+                    glam_rot(order),
+                    a[0].to_radians(),
+                    a[1].to_radians(),
+                    a[2].to_radians(),
+                );
+                assert!(
+                    max_diff(&DMat3::from_quat(g), &m) < 1e-12,
+                    "glam {order:?} {a:?}"
+                );
                 let back = quat_to_euler(q, order);
                 let q2 = euler_to_quat(back, order);
-                assert!(rotation_distance_deg(q, q2) < 1e-6, "{order:?} {a:?} -> {back:?}");
+                assert!(
+                    rotation_distance_deg(q, q2) < 1e-6,
+                    "{order:?} {a:?} -> {back:?}"
+                );
             }
         }
     }
@@ -294,7 +309,12 @@ mod tests {
     #[test]
     fn expmap_roundtrip_and_canonical() {
         for order in ORDERS {
-            for a in [[10.0, 20.0, 30.0], [-170.0, 80.0, 170.0], [0.0, 0.0, 0.0], [180.0, 0.0, 0.0]] {
+            for a in [
+                [10.0, 20.0, 30.0],
+                [-170.0, 80.0, 170.0],
+                [0.0, 0.0, 0.0],
+                [180.0, 0.0, 0.0],
+            ] {
                 let q = euler_to_quat(a, order);
                 let v = quat_to_expmap(q);
                 assert!(DVec3::from_array(v).length() <= PI + 1e-12);

@@ -12,10 +12,14 @@ pub static DEFAULT_MODEL: &[u8] = include_bytes!("../models/default.sgw");
 /// Reads a model file, or the bundled model when `path` is `None`.
 pub fn load_model_bytes(path: Option<&Path>) -> Result<Vec<u8>> {
     let bytes = match path {
-        Some(p) => std::fs::read(p).with_context(|| format!("{}: cannot read model", p.display()))?,
+        Some(p) => {
+            std::fs::read(p).with_context(|| format!("{}: cannot read model", p.display()))?
+        }
         None => DEFAULT_MODEL.to_vec(),
     };
-    let name = path.map_or("bundled default model".to_string(), |p| p.display().to_string());
+    let name = path.map_or("bundled default model".to_string(), |p| {
+        p.display().to_string()
+    });
     Model::from_bytes(&bytes).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
     Ok(bytes)
 }
@@ -54,21 +58,33 @@ pub fn synth_audio(model: &Model<'_>, audio: &Audio, seed: u64, temperature: f32
         std::borrow::Cow::Owned(resample(&audio.samples, audio.sample_rate, rate))
     };
     let mut arena = vec![0f32; model.arena_len()];
-    let mut synth = Synthesizer::new(model, &mut arena, seed).map_err(|e| anyhow::anyhow!("{e}"))?;
-    synth.set_temperature(temperature).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let mut out = Poses { dim: model.sizes().pose, standardised: Vec::new(), features: Vec::new() };
+    let mut synth =
+        Synthesizer::new(model, &mut arena, seed).map_err(|e| anyhow::anyhow!("{e}"))?;
+    synth
+        .set_temperature(temperature)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut out = Poses {
+        dim: model.sizes().pose,
+        standardised: Vec::new(),
+        features: Vec::new(),
+    };
     let chunk = (rate as usize / 20).max(1);
     for c in samples.chunks(chunk) {
-        synth.push_pcm(c, &mut |p| out.collect(p)).map_err(|e| anyhow::anyhow!("{e}"))?;
+        synth
+            .push_pcm(c, &mut |p| out.collect(p))
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
     }
-    synth.finish(&mut |p| out.collect(p)).map_err(|e| anyhow::anyhow!("{e}"))?;
+    synth
+        .finish(&mut |p| out.collect(p))
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(out)
 }
 
 /// Reads a WAV and synthesises from it.
 pub fn synth_wav(model: &Model<'_>, wav: &Path, seed: u64, temperature: f32) -> Result<Poses> {
     let audio = read_wav(wav)?;
-    synth_audio(model, &audio, seed, temperature).with_context(|| format!("{}: synthesis failed", wav.display()))
+    synth_audio(model, &audio, seed, temperature)
+        .with_context(|| format!("{}: synthesis failed", wav.display()))
 }
 
 /// The reference's exact sampling loop: standardised control frames (N x C) used as given,
@@ -82,7 +98,11 @@ pub fn synth_control(
 ) -> Result<Poses> {
     let s = *model.sizes();
     if control.shape.len() != 2 || control.shape[1] != s.control {
-        bail!("control must be N x {} (got shape {:?})", s.control, control.shape);
+        bail!(
+            "control must be N x {} (got shape {:?})",
+            s.control,
+            control.shape
+        );
     }
     let n = control.shape[0];
     let generated = n.saturating_sub(s.lookahead + s.seqlen);
@@ -93,13 +113,24 @@ pub fn synth_control(
             _ => false,
         };
         if !ok {
-            bail!("latents must be {generated} x {} for {n} control frames (got shape {:?})", s.pose, z.shape);
+            bail!(
+                "latents must be {generated} x {} for {n} control frames (got shape {:?})",
+                s.pose,
+                z.shape
+            );
         }
     }
     let mut arena = vec![0f32; model.arena_len()];
-    let mut synth = Synthesizer::new(model, &mut arena, seed).map_err(|e| anyhow::anyhow!("{e}"))?;
-    synth.set_temperature(temperature).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let mut out = Poses { dim: s.pose, standardised: Vec::new(), features: Vec::new() };
+    let mut synth =
+        Synthesizer::new(model, &mut arena, seed).map_err(|e| anyhow::anyhow!("{e}"))?;
+    synth
+        .set_temperature(temperature)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut out = Poses {
+        dim: s.pose,
+        standardised: Vec::new(),
+        features: Vec::new(),
+    };
     let mut used = 0usize;
     for i in 0..n {
         let frame = control.row(i);

@@ -32,24 +32,34 @@ pub fn flow_from_state_dict(get: &Lookup<'_>, layout: TorchLayout) -> Result<Flo
         CellType::Gru => "gru",
     };
     let gates = layout.cell.gates();
-    let (bias_shape, _) = get("flow.layers.0.actnorm.bias").context("checkpoint has no flow.layers.0.actnorm.bias: not a StyleGestures model")?;
+    let (bias_shape, _) = get("flow.layers.0.actnorm.bias")
+        .context("checkpoint has no flow.layers.0.actnorm.bias: not a StyleGestures model")?;
     let d = match bias_shape.as_slice() {
         [1, d, 1] => *d,
         other => bail!("flow.layers.0.actnorm.bias has shape {other:?}, expected [1, D, 1]"),
     };
     let w0 = format!("flow.layers.0.f.{rnn}.weight_ih_l0");
     let (w0_shape, _) = get(&w0).with_context(|| {
-        format!("checkpoint has no {w0}: wrong network model? (hparams say {:?})", layout.cell)
+        format!(
+            "checkpoint has no {w0}: wrong network model? (hparams say {:?})",
+            layout.cell
+        )
     })?;
     let (h, rnn_in) = match w0_shape.as_slice() {
         [g, i] if g % gates == 0 => (g / gates, *i),
         other => bail!("{w0} has shape {other:?}, expected [{gates}*H, in]"),
     };
-    let cond = rnn_in.checked_sub(d / 2).context("RNN input narrower than D/2")?;
+    let cond = rnn_in
+        .checked_sub(d / 2)
+        .context("RNN input narrower than D/2")?;
     let window = layout.seqlen + 1 + layout.lookahead;
     let past = layout.seqlen * d;
     if cond < past || (cond - past) % window != 0 {
-        bail!("cond width {cond} does not fit seqlen {} and lookahead {} with D = {d}", layout.seqlen, layout.lookahead);
+        bail!(
+            "cond width {cond} does not fit seqlen {} and lookahead {} with D = {d}",
+            layout.seqlen,
+            layout.lookahead
+        );
     }
     let control_dim = (cond - past) / window;
     let mut steps = Vec::new();

@@ -24,7 +24,11 @@ fn coupling_net(step: &Step<'_>, s: &ModelSizes, state: &mut [f32], sc: &mut Ste
     };
     for (l, layer) in step.layers.iter().enumerate() {
         let (below, here) = state.split_at_mut(l * per_layer);
-        let x: &[f32] = if l == 0 { sc.input } else { &below[(l - 1) * per_layer..][..hidden] };
+        let x: &[f32] = if l == 0 {
+            sc.input
+        } else {
+            &below[(l - 1) * per_layer..][..hidden]
+        };
         let (h, rest) = here.split_at_mut(hidden);
         match s.cell {
             CellType::Lstm => lstm_step(layer, x, h, &mut rest[..hidden], sc.gates),
@@ -40,7 +44,13 @@ fn coupling_net(step: &Step<'_>, s: &ModelSizes, state: &mut [f32], sc: &mut Ste
 }
 
 /// `z <- step^-1(z)` given the conditioning already in `sc.input[z1..]`.
-pub fn reverse_step(step: &Step<'_>, s: &ModelSizes, z: &mut [f32], state: &mut [f32], sc: &mut StepScratch<'_>) {
+pub fn reverse_step(
+    step: &Step<'_>,
+    s: &ModelSizes,
+    z: &mut [f32],
+    state: &mut [f32],
+    sc: &mut StepScratch<'_>,
+) {
     sc.input[..s.z1].copy_from_slice(&z[..s.z1]);
     coupling_net(step, s, state, sc);
     // "cross" split: even outputs shift, odd outputs scale.

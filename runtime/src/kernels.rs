@@ -97,7 +97,11 @@ pub fn matvec(w: &Tensor<'_>, x: &[f32], y: &mut [f32], accumulate: bool) {
             }
         }
         TensorData::I8 { scales, values } => {
-            for ((yv, row), s) in y.iter_mut().zip(values.chunks_exact(cols)).zip(scales.chunks_exact(4)) {
+            for ((yv, row), s) in y
+                .iter_mut()
+                .zip(values.chunks_exact(cols))
+                .zip(scales.chunks_exact(4))
+            {
                 store(yv, dot_i8(row, x) * le_f32(s));
             }
         }
@@ -141,7 +145,11 @@ mod tests {
         let x: [f32; 19] = core::array::from_fn(|i| (i as f32 - 9.0) / 5.0);
         let naive: [f32; 3] = core::array::from_fn(|r| (0..19).map(|c| w[r * 19 + c] * x[c]).sum());
         let bytes = f32_bytes(&w);
-        let t = Tensor { rows: 3, cols: 19, data: TensorData::F32(&bytes) };
+        let t = Tensor {
+            rows: 3,
+            cols: 19,
+            data: TensorData::F32(&bytes),
+        };
         let mut y = [0f32; 3];
         matvec(&t, &x, &mut y, false);
         for r in 0..3 {
@@ -150,10 +158,19 @@ mod tests {
         // int8 with exact integers and scale 0.5
         let q: [u8; 57] = core::array::from_fn(|i| ((i as i32 % 9) - 4) as i8 as u8);
         let scales = f32_bytes(&[0.5, 0.5, 0.5]);
-        let t = Tensor { rows: 3, cols: 19, data: TensorData::I8 { scales: &scales[..12], values: &q } };
+        let t = Tensor {
+            rows: 3,
+            cols: 19,
+            data: TensorData::I8 {
+                scales: &scales[..12],
+                values: &q,
+            },
+        };
         matvec(&t, &x, &mut y, false);
         for r in 0..3 {
-            let want: f32 = (0..19).map(|c| (q[r * 19 + c] as i8 as f32) * 0.5 * x[c]).sum();
+            let want: f32 = (0..19)
+                .map(|c| (q[r * 19 + c] as i8 as f32) * 0.5 * x[c])
+                .sum();
             assert!((y[r] - want).abs() < 1e-5);
         }
     }

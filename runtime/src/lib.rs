@@ -16,5 +16,5 @@ mod synth;
 
 pub use error::{Error, Result};
 pub use model::Model;
-pub use synth::{PoseFrame, Synthesizer};
 pub use stylegestures_weights as weights;
+pub use synth::{PoseFrame, Synthesizer};

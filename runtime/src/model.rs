@@ -56,10 +56,21 @@ impl ArenaLayout {
         let control = s.control;
         let frontend = MelFrontend::arena_len(mel)?;
         let mut total = 0;
-        for n in [rnn_state, input, gates, coupling, vectors, control, frontend] {
+        for n in [
+            rnn_state, input, gates, coupling, vectors, control, frontend,
+        ] {
             total = add(total, n)?;
         }
-        Ok(ArenaLayout { rnn_state, input, gates, coupling, vectors, control, frontend, total })
+        Ok(ArenaLayout {
+            rnn_state,
+            input,
+            gates,
+            coupling,
+            vectors,
+            control,
+            frontend,
+            total,
+        })
     }
 }
 
@@ -70,7 +81,12 @@ impl<'a> Model<'a> {
         let sizes = blob.validate()?;
         let mel = MelConfig::from_features(&blob.features);
         let layout = ArenaLayout::new(&sizes, &mel)?;
-        Ok(Model { blob, sizes, mel, layout })
+        Ok(Model {
+            blob,
+            sizes,
+            mel,
+            layout,
+        })
     }
 
     /// f32 values of arena a [`crate::Synthesizer`] needs.

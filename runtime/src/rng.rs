@@ -14,7 +14,10 @@ pub struct Pcg32 {
 impl Pcg32 {
     /// Seeds the generator (stream constant fixed, as in PCG's reference `pcg32_srandom`).
     pub fn new(seed: u64) -> Self {
-        let mut rng = Pcg32 { state: 0, inc: (0xDA3E_39CB_94B9_5BDB << 1) | 1 };
+        let mut rng = Pcg32 {
+            state: 0,
+            inc: (0xDA3E_39CB_94B9_5BDB << 1) | 1,
+        };
         rng.next_u32();
         rng.state = rng.state.wrapping_add(seed);
         rng.next_u32();
@@ -95,7 +98,10 @@ mod tests {
     #[test]
     fn pcg32_matches_reference_sequence() {
         // pcg32_srandom(42, 54) from the PCG reference: first outputs 0xa15c02b7 0x7b47f409.
-        let mut rng = Pcg32 { state: 0, inc: (54u64 << 1) | 1 };
+        let mut rng = Pcg32 {
+            state: 0,
+            inc: (54u64 << 1) | 1,
+        };
         rng.next_u32();
         rng.state = rng.state.wrapping_add(42);
         rng.next_u32();
@@ -116,7 +122,10 @@ mod tests {
         }
         let mean = s / n as f64;
         let var = s2 / n as f64 - mean * mean;
-        assert!(mean.abs() < 0.01 && (var - 1.0).abs() < 0.01, "mean {mean} var {var}");
+        assert!(
+            mean.abs() < 0.01 && (var - 1.0).abs() < 0.01,
+            "mean {mean} var {var}"
+        );
         let mut g = 0f64;
         for _ in 0..20_000 {
             g += rng.gamma(25.0, &mut spare) as f64;

@@ -71,14 +71,20 @@ impl<'m, 'a> Core<'m, 'a> {
     ) -> Result<()> {
         let s = self.sizes;
         if frame.len() != s.control {
-            return Err(Error::WrongLength { expected: s.control, got: frame.len() });
+            return Err(Error::WrongLength {
+                expected: s.control,
+                got: frame.len(),
+            });
         }
         if !frame.iter().all(|v| v.is_finite()) {
             return Err(Error::NonFinite);
         }
         if let Some(l) = latent {
             if l.len() != s.pose {
-                return Err(Error::WrongLength { expected: s.pose, got: l.len() });
+                return Err(Error::WrongLength {
+                    expected: s.pose,
+                    got: l.len(),
+                });
             }
             if !l.iter().all(|v| v.is_finite()) {
                 return Err(Error::NonFinite);
@@ -97,7 +103,12 @@ impl<'m, 'a> Core<'m, 'a> {
         if generated {
             match latent {
                 Some(l) => self.z.copy_from_slice(l),
-                None => sample_latent(&mut self.rng, self.model.student_df(), self.temperature, self.z),
+                None => sample_latent(
+                    &mut self.rng,
+                    self.model.student_df(),
+                    self.temperature,
+                    self.z,
+                ),
             }
             self.reverse_flow();
             self.pose.copy_from_slice(self.z);
@@ -113,7 +124,12 @@ impl<'m, 'a> Core<'m, 'a> {
         for (i, (f, p)) in self.features.iter_mut().zip(self.pose.iter()).enumerate() {
             *f = p * vector_at(&sc.pose_std, i) + vector_at(&sc.pose_mean, i);
         }
-        sink(PoseFrame { index: self.poses_out, standardised: self.pose, features: self.features, generated });
+        sink(PoseFrame {
+            index: self.poses_out,
+            standardised: self.pose,
+            features: self.features,
+            generated,
+        });
         self.poses_out += 1;
         Ok(())
     }
@@ -121,7 +137,12 @@ impl<'m, 'a> Core<'m, 'a> {
     fn reverse_flow(&mut self) {
         let s = self.sizes;
         let per_step = self.rnn_state.len() / s.steps;
-        let mut scratch = StepScratch { input: self.input, gates: self.gates, coupling: self.coupling, tmp: self.tmp };
+        let mut scratch = StepScratch {
+            input: self.input,
+            gates: self.gates,
+            coupling: self.coupling,
+            tmp: self.tmp,
+        };
         for (k, step) in self.model.blob().steps.iter().enumerate().rev() {
             let state = &mut self.rnn_state[k * per_step..(k + 1) * per_step];
             reverse_step(step, &s, self.z, state, &mut scratch);
@@ -146,7 +167,10 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
     pub fn new(model: &'m Model<'m>, arena: &'a mut [f32], seed: u64) -> Result<Self> {
         let lay = *model.layout();
         if arena.len() < lay.total {
-            return Err(Error::ArenaTooSmall { needed: lay.total, got: arena.len() });
+            return Err(Error::ArenaTooSmall {
+                needed: lay.total,
+                got: arena.len(),
+            });
         }
         let sizes = *model.sizes();
         let mut rest: &'a mut [f32] = arena;
@@ -180,7 +204,11 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
             poses_out: 0,
         };
         core.reset();
-        Ok(Synthesizer { core, frontend, pcm_pushed: false })
+        Ok(Synthesizer {
+            core,
+            frontend,
+            pcm_pushed: false,
+        })
     }
 
     /// Sampling temperature (standard deviation of the latent; default 1).
@@ -211,7 +239,11 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
     }
 
     /// Pushes one standardised control frame (C values); `sink` gets the pose that became ready.
-    pub fn push_control(&mut self, frame: &[f32], sink: &mut impl FnMut(PoseFrame<'_>)) -> Result<()> {
+    pub fn push_control(
+        &mut self,
+        frame: &[f32],
+        sink: &mut impl FnMut(PoseFrame<'_>),
+    ) -> Result<()> {
         self.core.push_frame(frame, None, sink)
     }
 
@@ -227,7 +259,11 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
     }
 
     /// Pushes mono PCM samples in [-1, 1) at the model's sample rate.
-    pub fn push_pcm(&mut self, samples: &[f32], sink: &mut impl FnMut(PoseFrame<'_>)) -> Result<()> {
+    pub fn push_pcm(
+        &mut self,
+        samples: &[f32],
+        sink: &mut impl FnMut(PoseFrame<'_>),
+    ) -> Result<()> {
         self.check_audio_model()?;
         self.pcm_pushed = true;
         let core = &mut self.core;
@@ -267,7 +303,10 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
 
     /// Pushes the frame in the arena's `control` region (moved out for the call, since
     /// `push_frame` borrows the rest of `core` mutably).
-    fn push_own_control(core: &mut Core<'m, 'a>, sink: &mut impl FnMut(PoseFrame<'_>)) -> Result<()> {
+    fn push_own_control(
+        core: &mut Core<'m, 'a>,
+        sink: &mut impl FnMut(PoseFrame<'_>),
+    ) -> Result<()> {
         let control = core::mem::take(&mut core.control);
         let r = core.push_frame(control, None, sink);
         core.control = control;
@@ -276,13 +315,19 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
 
     fn check_audio_model(&self) -> Result<()> {
         if self.core.model.mel_config().n_mels != self.core.sizes.control {
-            return Err(Error::BadConfig("model has extra control features; push control frames"));
+            return Err(Error::BadConfig(
+                "model has extra control features; push control frames",
+            ));
         }
         Ok(())
     }
 
     /// Standardises one log-mel frame and pushes it.
-    fn push_mel(core: &mut Core<'m, 'a>, mel: &[f32], sink: &mut impl FnMut(PoseFrame<'_>)) -> Result<()> {
+    fn push_mel(
+        core: &mut Core<'m, 'a>,
+        mel: &[f32],
+        sink: &mut impl FnMut(PoseFrame<'_>),
+    ) -> Result<()> {
         let sc = &core.model.blob().scalers;
         for (i, (c, m)) in core.control.iter_mut().zip(mel).enumerate() {
             *c = (m - vector_at(&sc.control_mean, i)) / vector_at(&sc.control_std, i);

@@ -25,7 +25,9 @@ pub enum NetworkModel {
 pub enum Distribution {
     Normal,
     /// Multivariate Student-t with `df` degrees of freedom.
-    StudentT { df: f64 },
+    StudentT {
+        df: f64,
+    },
 }
 
 /// The StyleGestures hparams this project uses.
@@ -86,19 +88,27 @@ impl Hparams {
 
     /// Parse an already decoded JSON value (see [`from_json_str`](Self::from_json_str)).
     pub fn from_json_value(v: &Value) -> Result<Hparams> {
-        let root = v.as_object().ok_or_else(|| anyhow!("hparams JSON is not an object"))?;
+        let root = v
+            .as_object()
+            .ok_or_else(|| anyhow!("hparams JSON is not an object"))?;
         let root = match root.get("hparams") {
-            Some(h) => h.as_object().ok_or_else(|| anyhow!("`hparams` is not an object"))?,
+            Some(h) => h
+                .as_object()
+                .ok_or_else(|| anyhow!("`hparams` is not an object"))?,
             None => root,
         };
         let empty = Map::new();
-        let glow = section(root, "Glow")?
-            .ok_or_else(|| anyhow!("hparams have no `Glow` section"))?;
+        let glow =
+            section(root, "Glow")?.ok_or_else(|| anyhow!("hparams have no `Glow` section"))?;
         let data = section(root, "Data")?.unwrap_or(&empty);
         let optim = section(root, "Optim")?.unwrap_or(&empty);
         let optim_args = section(optim, "args").context("Optim")?.unwrap_or(&empty);
-        let schedule = section(optim, "Schedule").context("Optim")?.unwrap_or(&empty);
-        let schedule_args = section(schedule, "args").context("Optim.Schedule")?.unwrap_or(&empty);
+        let schedule = section(optim, "Schedule")
+            .context("Optim")?
+            .unwrap_or(&empty);
+        let schedule_args = section(schedule, "args")
+            .context("Optim.Schedule")?
+            .unwrap_or(&empty);
         let train = section(root, "Train")?.unwrap_or(&empty);
 
         let hidden_channels = req_usize(glow, "Glow", "hidden_channels")?;
@@ -112,7 +122,10 @@ impl Hparams {
             s => bail!("Glow.network_model `{s}` is not supported (expected \"LSTM\" or \"GRU\")"),
         };
 
-        let df = match (opt_f64(glow, "Glow", "distribution_param")?, opt_f64(glow, "Glow", "df")?) {
+        let df = match (
+            opt_f64(glow, "Glow", "distribution_param")?,
+            opt_f64(glow, "Glow", "df")?,
+        ) {
             (Some(a), Some(b)) if a != b => {
                 bail!("Glow.distribution_param ({a}) and Glow.df ({b}) disagree")
             }
@@ -122,18 +135,27 @@ impl Hparams {
         let distribution = match opt_str(glow, "Glow", "distribution")?.unwrap_or("normal") {
             s if s.eq_ignore_ascii_case("normal") => Distribution::Normal,
             s if s.eq_ignore_ascii_case("studentT") => {
-                ensure!(df.is_finite() && df > 0.0, "Student-t df must be a positive number, got {df}");
+                ensure!(
+                    df.is_finite() && df > 0.0,
+                    "Student-t df must be a positive number, got {df}"
+                );
                 Distribution::StudentT { df }
             }
-            s => bail!("Glow.distribution `{s}` is not supported (expected \"normal\" or \"studentT\")"),
+            s => bail!(
+                "Glow.distribution `{s}` is not supported (expected \"normal\" or \"studentT\")"
+            ),
         };
 
-        let flow_coupling = opt_str(glow, "Glow", "flow_coupling")?.unwrap_or("affine").to_string();
+        let flow_coupling = opt_str(glow, "Glow", "flow_coupling")?
+            .unwrap_or("affine")
+            .to_string();
         ensure!(
             flow_coupling == "affine",
             "Glow.flow_coupling `{flow_coupling}` is not supported (only \"affine\")"
         );
-        let flow_permutation = opt_str(glow, "Glow", "flow_permutation")?.unwrap_or("invconv").to_string();
+        let flow_permutation = opt_str(glow, "Glow", "flow_permutation")?
+            .unwrap_or("invconv")
+            .to_string();
         ensure!(
             flow_permutation == "invconv",
             "Glow.flow_permutation `{flow_permutation}` is not supported (only \"invconv\" with LU_decomposed = true)"
@@ -147,15 +169,20 @@ impl Hparams {
         let betas = match optim_args.get("betas") {
             None | Some(Value::Null) => (0.9, 0.999),
             Some(Value::Array(a)) if a.len() == 2 => {
-                let b0 = a[0].as_f64().ok_or_else(|| anyhow!("Optim.args.betas[0] is not a number"))?;
-                let b1 = a[1].as_f64().ok_or_else(|| anyhow!("Optim.args.betas[1] is not a number"))?;
+                let b0 = a[0]
+                    .as_f64()
+                    .ok_or_else(|| anyhow!("Optim.args.betas[0] is not a number"))?;
+                let b1 = a[1]
+                    .as_f64()
+                    .ok_or_else(|| anyhow!("Optim.args.betas[1] is not a number"))?;
                 (b0, b1)
             }
             Some(_) => bail!("Optim.args.betas is not a list of two numbers"),
         };
 
         let framerate = opt_usize(data, "Data", "framerate")?.unwrap_or(20);
-        let framerate = u32::try_from(framerate).map_err(|_| anyhow!("Data.framerate is too large"))?;
+        let framerate =
+            u32::try_from(framerate).map_err(|_| anyhow!("Data.framerate is too large"))?;
 
         Ok(Hparams {
             hidden_channels,
@@ -171,14 +198,17 @@ impl Hparams {
             seqlen: opt_usize(data, "Data", "seqlen")?.unwrap_or(5),
             n_lookahead: opt_usize(data, "Data", "n_lookahead")?.unwrap_or(20),
             dropout: opt_f64(data, "Data", "dropout")?.unwrap_or(0.4),
-            optimizer: opt_str(optim, "Optim", "name")?.unwrap_or("adam").to_string(),
+            optimizer: opt_str(optim, "Optim", "name")?
+                .unwrap_or("adam")
+                .to_string(),
             lr: opt_f64(optim_args, "Optim.args", "lr")?.unwrap_or(1.5e-3),
             betas,
             eps: opt_f64(optim_args, "Optim.args", "eps")?.unwrap_or(1e-8),
             lr_schedule: opt_str(schedule, "Optim.Schedule", "name")?
                 .unwrap_or("noam_learning_rate_decay")
                 .to_string(),
-            warmup_steps: opt_u64(schedule_args, "Optim.Schedule.args", "warmup_steps")?.unwrap_or(3000),
+            warmup_steps: opt_u64(schedule_args, "Optim.Schedule.args", "warmup_steps")?
+                .unwrap_or(3000),
             lr_minimum: opt_f64(schedule_args, "Optim.Schedule.args", "minimum")?.unwrap_or(1.5e-4),
             batch_size: opt_usize(train, "Train", "batch_size")?.unwrap_or(80),
             num_batches: opt_u64(train, "Train", "num_batches")?.unwrap_or(80_000),
@@ -281,19 +311,42 @@ mod tests {
         .unwrap();
         assert_eq!(h.network_model, NetworkModel::Gru);
         assert_eq!(h.distribution, Distribution::StudentT { df: 7.0 });
-        let h = Hparams::from_json_str(r#"{"Glow": {"hidden_channels": 8, "K": 3, "distribution": "studentT"}}"#)
-            .unwrap();
+        let h = Hparams::from_json_str(
+            r#"{"Glow": {"hidden_channels": 8, "K": 3, "distribution": "studentT"}}"#,
+        )
+        .unwrap();
         assert_eq!(h.distribution, Distribution::StudentT { df: 50.0 });
 
         for (bad, msg) in [
             (r#"{"Glow": {"K": 3}}"#, "hidden_channels"),
-            (r#"{"Glow": {"hidden_channels": 8, "K": 3, "flow_coupling": "additive"}}"#, "flow_coupling"),
-            (r#"{"Glow": {"hidden_channels": 8, "K": 3, "flow_permutation": "shuffle"}}"#, "flow_permutation"),
-            (r#"{"Glow": {"hidden_channels": 8, "K": 3, "LU_decomposed": false}}"#, "LU_decomposed"),
-            (r#"{"Glow": {"hidden_channels": 8, "K": 3, "network_model": "rnn"}}"#, "network_model"),
-            (r#"{"Glow": {"hidden_channels": 8, "K": 3, "distribution": "laplace"}}"#, "distribution"),
-            (r#"{"Glow": {"hidden_channels": -8, "K": 3}}"#, "hidden_channels"),
-            (r#"{"Glow": {"hidden_channels": 8, "K": 3}, "Data": {"seqlen": "5"}}"#, "seqlen"),
+            (
+                r#"{"Glow": {"hidden_channels": 8, "K": 3, "flow_coupling": "additive"}}"#,
+                "flow_coupling",
+            ),
+            (
+                r#"{"Glow": {"hidden_channels": 8, "K": 3, "flow_permutation": "shuffle"}}"#,
+                "flow_permutation",
+            ),
+            (
+                r#"{"Glow": {"hidden_channels": 8, "K": 3, "LU_decomposed": false}}"#,
+                "LU_decomposed",
+            ),
+            (
+                r#"{"Glow": {"hidden_channels": 8, "K": 3, "network_model": "rnn"}}"#,
+                "network_model",
+            ),
+            (
+                r#"{"Glow": {"hidden_channels": 8, "K": 3, "distribution": "laplace"}}"#,
+                "distribution",
+            ),
+            (
+                r#"{"Glow": {"hidden_channels": -8, "K": 3}}"#,
+                "hidden_channels",
+            ),
+            (
+                r#"{"Glow": {"hidden_channels": 8, "K": 3}, "Data": {"seqlen": "5"}}"#,
+                "seqlen",
+            ),
             (r#"[1, 2]"#, "not an object"),
             (r#"{"Glow": "#, "JSON"),
         ] {

@@ -31,13 +31,22 @@ pub enum Value {
     /// (Python would keep the last value); consumers decide what to do with them.
     Dict(Vec<(Value, Value)>),
     /// A `module.name` reference (`GLOBAL` / `STACK_GLOBAL`).
-    Global { module: String, name: String },
+    Global {
+        module: String,
+        name: String,
+    },
     /// `func(*args)` (`REDUCE`; `NEWOBJ` is represented the same way).
-    Reduce { func: Box<Value>, args: Box<Value> },
+    Reduce {
+        func: Box<Value>,
+        args: Box<Value>,
+    },
     /// A persistent id (`BINPERSID`): torch uses these for tensor storages.
     PersId(Box<Value>),
     /// `obj.__setstate__(state)` (`BUILD`).
-    Build { obj: Box<Value>, state: Box<Value> },
+    Build {
+        obj: Box<Value>,
+        state: Box<Value>,
+    },
 }
 
 impl Value {
@@ -256,7 +265,10 @@ impl<'a> Machine<'a> {
     }
 
     fn invalid(&self, message: impl Into<String>) -> PickleError {
-        PickleError::Invalid { offset: self.op_pos, message: message.into() }
+        PickleError::Invalid {
+            offset: self.op_pos,
+            message: message.into(),
+        }
     }
 
     fn take(&mut self, n: usize) -> Result<&'a [u8], PickleError> {
@@ -264,7 +276,9 @@ impl<'a> Machine<'a> {
             .pos
             .checked_add(n)
             .filter(|&e| e <= self.data.len())
-            .ok_or(PickleError::UnexpectedEof { offset: self.data.len() })?;
+            .ok_or(PickleError::UnexpectedEof {
+                offset: self.data.len(),
+            })?;
         let s = &self.data[self.pos..end];
         self.pos = end;
         Ok(s)
@@ -296,8 +310,11 @@ impl<'a> Machine<'a> {
         let nl = rest
             .iter()
             .position(|&b| b == b'\n')
-            .ok_or(PickleError::UnexpectedEof { offset: self.data.len() })?;
-        let s = std::str::from_utf8(&rest[..nl]).map_err(|_| self.invalid("GLOBAL name is not UTF-8"))?;
+            .ok_or(PickleError::UnexpectedEof {
+                offset: self.data.len(),
+            })?;
+        let s = std::str::from_utf8(&rest[..nl])
+            .map_err(|_| self.invalid("GLOBAL name is not UTF-8"))?;
         self.pos += nl + 1;
         Ok(s)
     }
@@ -318,7 +335,10 @@ impl<'a> Machine<'a> {
     }
 
     fn underflow(&self) -> PickleError {
-        PickleError::StackUnderflow { opcode: self.op, offset: self.op_pos }
+        PickleError::StackUnderflow {
+            opcode: self.op,
+            offset: self.op_pos,
+        }
     }
 
     fn pop(&mut self) -> Result<usize, PickleError> {
@@ -343,7 +363,10 @@ impl<'a> Machine<'a> {
     /// Pop everything above the topmost mark, and the mark.
     fn pop_mark(&mut self) -> Result<Vec<usize>, PickleError> {
         if self.marks == 0 {
-            return Err(PickleError::NoMark { opcode: self.op, offset: self.op_pos });
+            return Err(PickleError::NoMark {
+                opcode: self.op,
+                offset: self.op_pos,
+            });
         }
         let mut items = Vec::new();
         while let Some(s) = self.stack.pop() {
@@ -357,7 +380,10 @@ impl<'a> Machine<'a> {
             }
         }
         // Unreachable while `marks` is kept in step with the stack; report it as malformed.
-        Err(PickleError::NoMark { opcode: self.op, offset: self.op_pos })
+        Err(PickleError::NoMark {
+            opcode: self.op,
+            offset: self.op_pos,
+        })
     }
 
     fn memo_put(&mut self, index: u64) -> Result<(), PickleError> {
@@ -367,10 +393,10 @@ impl<'a> Machine<'a> {
     }
 
     fn memo_get(&mut self, index: u64) -> Result<(), PickleError> {
-        let i = *self
-            .memo
-            .get(&index)
-            .ok_or(PickleError::MissingMemo { index, offset: self.op_pos })?;
+        let i = *self.memo.get(&index).ok_or(PickleError::MissingMemo {
+            index,
+            offset: self.op_pos,
+        })?;
         self.stack.push(Slot::Obj(i));
         Ok(())
     }
@@ -460,14 +486,17 @@ impl<'a> Machine<'a> {
                 op::LONG1 => {
                     let n = self.u8()? as usize;
                     let b = self.take(n)?;
-                    let v = long_from_bytes(b).ok_or_else(|| self.invalid("LONG1 value does not fit in 64 bits"))?;
+                    let v = long_from_bytes(b)
+                        .ok_or_else(|| self.invalid("LONG1 value does not fit in 64 bits"))?;
                     self.push(Node::Int(v));
                 }
                 op::LONG4 => {
                     let n = i32::from_le_bytes(self.take_array()?);
-                    let n = usize::try_from(n).map_err(|_| self.invalid("LONG4 with a negative length"))?;
+                    let n = usize::try_from(n)
+                        .map_err(|_| self.invalid("LONG4 with a negative length"))?;
                     let b = self.take(n)?;
-                    let v = long_from_bytes(b).ok_or_else(|| self.invalid("LONG4 value does not fit in 64 bits"))?;
+                    let v = long_from_bytes(b)
+                        .ok_or_else(|| self.invalid("LONG4 value does not fit in 64 bits"))?;
                     self.push(Node::Int(v));
                 }
                 op::BINFLOAT => {
@@ -578,7 +607,8 @@ impl<'a> Machine<'a> {
                 op::STACK_GLOBAL => {
                     let name = self.pop()?;
                     let module = self.pop()?;
-                    let (Some(module), Some(name)) = (self.node_str(module), self.node_str(name)) else {
+                    let (Some(module), Some(name)) = (self.node_str(module), self.node_str(name))
+                    else {
                         return Err(self.invalid("STACK_GLOBAL operands are not strings"));
                     };
                     let (module, name) = (module.to_string(), name.to_string());
@@ -612,7 +642,10 @@ impl<'a> Machine<'a> {
                     self.nodes[obj] = Node::Build { obj: moved, state };
                 }
                 other => {
-                    return Err(PickleError::UnknownOpcode { opcode: other, offset: self.op_pos });
+                    return Err(PickleError::UnknownOpcode {
+                        opcode: other,
+                        offset: self.op_pos,
+                    });
                 }
             }
         }
@@ -653,7 +686,10 @@ impl<'a> Machine<'a> {
                 }
                 Value::Dict(out)
             }
-            Node::Global { module, name } => Value::Global { module: module.clone(), name: name.clone() },
+            Node::Global { module, name } => Value::Global {
+                module: module.clone(),
+                name: name.clone(),
+            },
             Node::Reduce { func, args } => Value::Reduce {
                 func: Box::new(self.export(*func, d, budget)?),
                 args: Box::new(self.export(*args, d, budget)?),
@@ -696,7 +732,8 @@ mod tests {
     #[test]
     fn simple_dict_and_memo_sharing() {
         // {'a': [1, 2], 'b': <same list>} with the list filled after memoisation.
-        let p: &[u8] = b"\x80\x02}q\x00(X\x01\x00\x00\x00a]q\x01(K\x01K\x02eX\x01\x00\x00\x00bh\x01u.";
+        let p: &[u8] =
+            b"\x80\x02}q\x00(X\x01\x00\x00\x00a]q\x01(K\x01K\x02eX\x01\x00\x00\x00bh\x01u.";
         let v = parse(p).unwrap();
         let want = Value::List(vec![Value::Int(1), Value::Int(2)]);
         assert_eq!(v.dict_get("a"), Some(&want));
@@ -705,7 +742,8 @@ mod tests {
 
     #[test]
     fn ordered_dict_becomes_dict_and_build_wraps() {
-        let p: &[u8] = b"\x80\x02ccollections\nOrderedDict\nq\x00)Rq\x01X\x01\x00\x00\x00kK\x05s}b.";
+        let p: &[u8] =
+            b"\x80\x02ccollections\nOrderedDict\nq\x00)Rq\x01X\x01\x00\x00\x00kK\x05s}b.";
         let v = parse(p).unwrap();
         assert!(matches!(v, Value::Build { .. }));
         assert_eq!(v.dict_get("k"), Some(&Value::Int(5)));
@@ -725,10 +763,22 @@ mod tests {
     #[test]
     fn errors_not_panics() {
         assert!(matches!(parse(b""), Err(PickleError::UnexpectedEof { .. })));
-        assert!(matches!(parse(b"\x80\x02\xff"), Err(PickleError::UnknownOpcode { opcode: 0xff, offset: 2 })));
+        assert!(matches!(
+            parse(b"\x80\x02\xff"),
+            Err(PickleError::UnknownOpcode {
+                opcode: 0xff,
+                offset: 2
+            })
+        ));
         assert!(matches!(parse(b"t."), Err(PickleError::NoMark { .. })));
-        assert!(matches!(parse(b"(."), Err(PickleError::StackUnderflow { .. })));
-        assert!(matches!(parse(b"h\x07."), Err(PickleError::MissingMemo { index: 7, .. })));
+        assert!(matches!(
+            parse(b"(."),
+            Err(PickleError::StackUnderflow { .. })
+        ));
+        assert!(matches!(
+            parse(b"h\x07."),
+            Err(PickleError::MissingMemo { index: 7, .. })
+        ));
         assert!(parse(b"X\xff\xff\xff\xff").is_err());
         // A list appended to itself: cyclic, refused when the tree is built.
         assert!(parse(b"]q\x00h\x00a.").is_err());

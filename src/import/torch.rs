@@ -76,7 +76,10 @@ impl StateDict {
 
     /// Add a tensor at the end; an existing name is an error.
     pub fn insert(&mut self, name: String, tensor: TorchTensor) -> Result<()> {
-        ensure!(!self.index.contains_key(&name), "duplicate tensor name `{name}`");
+        ensure!(
+            !self.index.contains_key(&name),
+            "duplicate tensor name `{name}`"
+        );
         self.index.insert(name.clone(), self.entries.len());
         self.entries.push((name, tensor));
         Ok(())
@@ -168,28 +171,40 @@ fn find_data_pkl<R: Read + Seek>(zip: &zip::ZipArchive<R>) -> Result<String> {
         .file_names()
         .filter(|n| {
             *n == "data.pkl"
-                || (n.ends_with("/data.pkl") && n.matches('/').count() == 1 && n.len() > "/data.pkl".len())
+                || (n.ends_with("/data.pkl")
+                    && n.matches('/').count() == 1
+                    && n.len() > "/data.pkl".len())
         })
         .collect();
     found.sort_unstable();
     match found.as_slice() {
         [] => bail!("zip archive has no data.pkl entry: not a torch checkpoint"),
         [one] => Ok(one.to_string()),
-        more => bail!("zip archive has several data.pkl entries ({})", more.join(", ")),
+        more => bail!(
+            "zip archive has several data.pkl entries ({})",
+            more.join(", ")
+        ),
     }
 }
 
 /// Read a whole entry, refusing more than `max` bytes.
-fn read_entry<R: Read + Seek>(zip: &mut zip::ZipArchive<R>, name: &str, max: usize) -> Result<Vec<u8>> {
-    let file = zip
-        .by_name(name)
-        .with_context(|| format!("cannot open zip entry {name} (torch writes stored, uncompressed entries)"))?;
+fn read_entry<R: Read + Seek>(
+    zip: &mut zip::ZipArchive<R>,
+    name: &str,
+    max: usize,
+) -> Result<Vec<u8>> {
+    let file = zip.by_name(name).with_context(|| {
+        format!("cannot open zip entry {name} (torch writes stored, uncompressed entries)")
+    })?;
     let declared = file.size();
     let mut out = Vec::with_capacity(usize::try_from(declared).unwrap_or(0).min(max).min(1 << 26));
     file.take((max as u64).saturating_add(1))
         .read_to_end(&mut out)
         .with_context(|| format!("reading zip entry {name}"))?;
-    ensure!(out.len() <= max, "zip entry {name} is larger than {max} bytes");
+    ensure!(
+        out.len() <= max,
+        "zip entry {name} is larger than {max} bytes"
+    );
     Ok(out)
 }
 
@@ -204,7 +219,11 @@ fn select_state_dict(root: &Value) -> Result<&Value> {
     for key in ["graph", "state_dict"] {
         if let Some(v) = root.dict_get(key) {
             let v = v.unbuilt();
-            ensure!(matches!(v, Value::Dict(_)), "`{key}` entry is not a dict (found {})", kind(v));
+            ensure!(
+                matches!(v, Value::Dict(_)),
+                "`{key}` entry is not a dict (found {})",
+                kind(v)
+            );
             return Ok(v);
         }
     }
@@ -318,7 +337,10 @@ fn tensor_specs(dict: &Value) -> Result<Vec<TensorSpec>> {
         let name = k
             .as_str()
             .ok_or_else(|| anyhow!("state dict key is a {}, not a string", kind(k)))?;
-        ensure!(seen.insert(name, ()).is_none(), "state dict key `{name}` appears twice");
+        ensure!(
+            seen.insert(name, ()).is_none(),
+            "state dict key `{name}` appears twice"
+        );
         let spec = tensor_spec(name, v).with_context(|| format!("state dict entry `{name}`"))?;
         specs.push(spec);
     }
@@ -340,13 +362,17 @@ fn tensor_spec(name: &str, v: &Value) -> Result<TensorSpec> {
     // Unwrap parameter / subclass wrappers around the plain tensor rebuild.
     for _ in 0..8 {
         match call_parts(v) {
-            Some(("torch._utils", "_rebuild_parameter" | "_rebuild_parameter_with_state", a)) if !a.is_empty() => {
+            Some(("torch._utils", "_rebuild_parameter" | "_rebuild_parameter_with_state", a))
+                if !a.is_empty() =>
+            {
                 v = a[0].unbuilt();
             }
             Some(("torch._utils", "_rebuild_tensor_v2" | "_rebuild_tensor", a)) => {
                 return rebuild_tensor(name, a);
             }
-            Some((m, n, _)) => bail!("not a plain tensor: built by {m}.{n}, which is not supported"),
+            Some((m, n, _)) => {
+                bail!("not a plain tensor: built by {m}.{n}, which is not supported")
+            }
             None => bail!("value is a {}, not a tensor", kind(v)),
         }
     }
@@ -354,7 +380,9 @@ fn tensor_spec(name: &str, v: &Value) -> Result<TensorSpec> {
 }
 
 fn non_negative(v: &Value, what: &str) -> Result<usize> {
-    let i = v.as_int().ok_or_else(|| anyhow!("{what} is a {}, not an int", kind(v)))?;
+    let i = v
+        .as_int()
+        .ok_or_else(|| anyhow!("{what} is a {}, not an int", kind(v)))?;
     usize::try_from(i).map_err(|_| anyhow!("{what} is negative ({i})"))
 }
 
@@ -366,7 +394,11 @@ fn int_tuple(v: &Value, what: &str) -> Result<Vec<usize>> {
 }
 
 fn rebuild_tensor(name: &str, a: &[Value]) -> Result<TensorSpec> {
-    ensure!(a.len() >= 4, "_rebuild_tensor_v2 has {} arguments, expected at least 4", a.len());
+    ensure!(
+        a.len() >= 4,
+        "_rebuild_tensor_v2 has {} arguments, expected at least 4",
+        a.len()
+    );
     let Value::PersId(pid) = a[0].unbuilt() else {
         bail!("tensor storage is a {}, not a persistent id", kind(&a[0]));
     };
@@ -379,7 +411,10 @@ fn rebuild_tensor(name: &str, a: &[Value]) -> Result<TensorSpec> {
     );
     let storage_type = match &p[1] {
         Value::Global { module, name } if module == "torch" => name.as_str(),
-        other => bail!("storage type is a {}, not a torch storage class", kind(other)),
+        other => bail!(
+            "storage type is a {}, not a torch storage class",
+            kind(other)
+        ),
     };
     let dtype = Dtype::from_storage(storage_type)
         .ok_or_else(|| anyhow!("unsupported storage type torch.{storage_type}"))?;
@@ -388,7 +423,10 @@ fn rebuild_tensor(name: &str, a: &[Value]) -> Result<TensorSpec> {
         .ok_or_else(|| anyhow!("storage key is a {}, not a string", kind(&p[2])))?
         .to_string();
     ensure!(
-        !storage_key.is_empty() && !storage_key.contains(['/', '\\']) && storage_key != ".." && storage_key != ".",
+        !storage_key.is_empty()
+            && !storage_key.contains(['/', '\\'])
+            && storage_key != ".."
+            && storage_key != ".",
         "storage key `{storage_key}` is not a plain entry name"
     );
     let storage_numel = non_negative(&p[4], "storage numel")?;
@@ -401,7 +439,15 @@ fn rebuild_tensor(name: &str, a: &[Value]) -> Result<TensorSpec> {
         size.len(),
         stride.len()
     );
-    Ok(TensorSpec { name: name.to_string(), storage_key, dtype, storage_numel, offset, size, stride })
+    Ok(TensorSpec {
+        name: name.to_string(),
+        storage_key,
+        dtype,
+        storage_numel,
+        offset,
+        size,
+        stride,
+    })
 }
 
 /// Check that a view fits its storage; returns its element count.
@@ -419,7 +465,13 @@ fn check_view(s: &TensorSpec) -> Result<usize> {
         last = (d - 1)
             .checked_mul(st)
             .and_then(|x| x.checked_add(last))
-            .ok_or_else(|| anyhow!("tensor view size {:?} stride {:?} overflows", s.size, s.stride))?;
+            .ok_or_else(|| {
+                anyhow!(
+                    "tensor view size {:?} stride {:?} overflows",
+                    s.size,
+                    s.stride
+                )
+            })?;
     }
     ensure!(
         last < s.storage_numel,
@@ -541,8 +593,15 @@ fn build_tensors<R: Read + Seek>(
 
     let mut sd = StateDict::default();
     for (spec, data) in specs.into_iter().zip(out) {
-        let data = data.ok_or_else(|| anyhow!("internal: tensor `{}` was not filled", spec.name))?;
-        sd.insert(spec.name, TorchTensor { shape: spec.size, data })?;
+        let data =
+            data.ok_or_else(|| anyhow!("internal: tensor `{}` was not filled", spec.name))?;
+        sd.insert(
+            spec.name,
+            TorchTensor {
+                shape: spec.size,
+                data,
+            },
+        )?;
     }
     Ok(sd)
 }
@@ -589,7 +648,10 @@ mod tests {
     #[test]
     fn dtype_conversion() {
         assert_eq!(Dtype::F64.to_f32(&1.5f64.to_le_bytes()), vec![1.5]);
-        assert_eq!(Dtype::F16.to_f32(&half::f16::from_f32(-2.0).to_le_bytes()), vec![-2.0]);
+        assert_eq!(
+            Dtype::F16.to_f32(&half::f16::from_f32(-2.0).to_le_bytes()),
+            vec![-2.0]
+        );
         assert_eq!(Dtype::I64.to_f32(&(-3i64).to_le_bytes()), vec![-3.0]);
         assert_eq!(Dtype::Bool.to_f32(&[0, 2]), vec![0.0, 1.0]);
     }

@@ -1,0 +1,55 @@
+//! Synthesis allocates nothing per frame: a counting global allocator sees zero
+//! allocations while control frames and PCM are pushed and the synthesizer finishes.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use stylegestures_runtime::{Model, PoseFrame, Synthesizer};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        System.alloc(layout)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        System.dealloc(ptr, layout)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn no_allocation_per_frame() {
+    let blob = stylegestures::synthesis::DEFAULT_MODEL;
+    let model = Model::from_bytes(blob).unwrap();
+    let mut arena = vec![0f32; model.arena_len()];
+    let control = vec![0.25f32; model.sizes().control];
+    let pcm: Vec<f32> = (0..16000).map(|i| (i as f32 * 0.05).sin() * 0.3).collect();
+    let mut synth = Synthesizer::new(&model, &mut arena, 3).unwrap();
+    let mut poses = 0usize;
+    let mut checksum = 0f32;
+    let mut sink = |p: PoseFrame<'_>| {
+        poses += 1;
+        checksum += p.features[0];
+    };
+    let before = ALLOCS.load(Ordering::SeqCst);
+    for _ in 0..60 {
+        synth.push_control(&control, &mut sink).unwrap();
+    }
+    synth.reset();
+    for chunk in pcm.chunks(333) {
+        synth.push_pcm(chunk, &mut sink).unwrap();
+    }
+    synth.finish(&mut sink).unwrap();
+    let after = ALLOCS.load(Ordering::SeqCst);
+    assert_eq!(after - before, 0, "synthesis allocated");
+    assert_eq!(
+        poses,
+        60 - 20 + 21,
+        "40 from control, 21 from one second of audio"
+    );
+    assert!(checksum.is_finite());
+}

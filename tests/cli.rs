@@ -1,0 +1,276 @@
+//! The command line end to end: synth from WAVs as users have them, the exact raw mode,
+//! features, inspect, bench, and clear errors for bad input.
+
+mod common;
+use common::*;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use stylegestures::audio::{read_wav, Audio};
+use stylegestures::npyio::{read_npy, write_npy};
+
+fn exe() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_stylegestures"))
+}
+
+fn run_ok(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn bvh_frames(path: &Path) -> usize {
+    let text = std::fs::read_to_string(path).unwrap();
+    let bvh = stylegestures::bvh::Bvh::parse(&text).unwrap();
+    bvh.frames()
+}
+
+fn speech() -> Audio {
+    read_wav(&Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/speech.wav")).unwrap()
+}
+
+/// Writes `audio` with the given format and channel count.
+fn write_wav(path: &Path, audio: &Audio, bits: u16, float: bool, channels: u16) {
+    let spec = hound::WavSpec {
+        channels,
+        sample_rate: audio.sample_rate,
+        bits_per_sample: bits,
+        sample_format: if float {
+            hound::SampleFormat::Float
+        } else {
+            hound::SampleFormat::Int
+        },
+    };
+    let mut w = hound::WavWriter::create(path, spec).unwrap();
+    for &s in &audio.samples {
+        for _ in 0..channels {
+            if float {
+                w.write_sample(s).unwrap();
+            } else {
+                let max = (1i64 << (bits - 1)) as f32;
+                w.write_sample((s * max).clamp(-max, max - 1.0) as i32)
+                    .unwrap();
+            }
+        }
+    }
+    w.finalize().unwrap();
+}
+
+#[test]
+fn synth_bundled_model_one_frame_per_50ms() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.bvh");
+    let wav = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/speech.wav");
+    run_ok(exe().arg("synth").arg(&wav).arg("-o").arg(&out));
+    let a = speech();
+    assert_eq!(
+        bvh_frames(&out),
+        1 + a.samples.len() / 800,
+        "one frame per 50 ms, last second kept"
+    );
+    // Same seed, same motion; another seed, other motion.
+    let out2 = dir.path().join("out2.bvh");
+    let out3 = dir.path().join("out3.bvh");
+    run_ok(exe().arg("synth").arg(&wav).arg("-o").arg(&out2));
+    run_ok(
+        exe()
+            .arg("synth")
+            .arg(&wav)
+            .arg("-o")
+            .arg(&out3)
+            .args(["--seed", "7"]),
+    );
+    let (t1, t2, t3) = (
+        std::fs::read(&out).unwrap(),
+        std::fs::read(&out2).unwrap(),
+        std::fs::read(&out3).unwrap(),
+    );
+    assert_eq!(t1, t2);
+    assert_ne!(t1, t3);
+}
+
+#[test]
+fn synth_accepts_wavs_as_users_have_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = speech();
+    let cases: [(u16, bool, u16, u32); 7] = [
+        (16, false, 1, 16000),
+        (24, false, 1, 16000),
+        (32, false, 1, 16000),
+        (32, true, 1, 16000),
+        (16, false, 2, 16000),
+        (16, false, 1, 22050),
+        (24, false, 2, 48000),
+    ];
+    for (bits, float, ch, rate) in cases {
+        let audio = Audio {
+            sample_rate: rate,
+            samples: stylegestures::audio::resample(&base.samples, base.sample_rate, rate),
+        };
+        let wav = dir
+            .path()
+            .join(format!("in_{bits}_{float}_{ch}_{rate}.wav"));
+        write_wav(&wav, &audio, bits, float, ch);
+        let out = dir.path().join("out.bvh");
+        run_ok(exe().arg("synth").arg(&wav).arg("-o").arg(&out));
+        let at_model_rate = (audio.samples.len() as f64 * 16000.0 / rate as f64).round() as usize;
+        let frames = bvh_frames(&out);
+        assert_eq!(
+            frames,
+            1 + at_model_rate / 800,
+            "{bits}-bit float={float} ch={ch} {rate} Hz"
+        );
+        // 4 s of speech at 20 fps
+        assert!((frames as i64 - 81).abs() <= 1);
+    }
+}
+
+#[test]
+fn bad_input_gives_one_line_error_and_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = dir.path().join("notes.wav");
+    std::fs::write(&text, "this is not audio\n").unwrap();
+    let empty = dir.path().join("empty.wav");
+    write_wav(
+        &empty,
+        &Audio {
+            sample_rate: 16000,
+            samples: vec![],
+        },
+        16,
+        false,
+        1,
+    );
+    let truncated = dir.path().join("truncated.wav");
+    write_wav(&truncated, &speech(), 16, false, 1);
+    let bytes = std::fs::read(&truncated).unwrap();
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    let missing = dir.path().join("missing.wav");
+    for (input, problem) in [
+        (&missing, "cannot open"),
+        (&text, "WAV"),
+        (&empty, "no audio"),
+        (&truncated, "truncated"),
+    ] {
+        let out = dir.path().join("out.bvh");
+        let res = exe()
+            .arg("synth")
+            .arg(input)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(!res.status.success(), "{}", input.display());
+        let err = String::from_utf8_lossy(&res.stderr);
+        assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+        assert!(
+            err.contains(&*input.display().to_string()),
+            "names the file: {err}"
+        );
+        assert!(
+            err.contains(problem),
+            "says what is wrong ({problem}): {err}"
+        );
+        assert!(!out.exists(), "no partial output for {}", input.display());
+        let leftovers: Vec<PathBuf> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        assert!(leftovers
+            .iter()
+            .all(|p| !p.to_string_lossy().ends_with(".tmp")));
+    }
+}
+
+#[test]
+fn import_then_raw_synth_reproduces_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["small_lstm", "small_gru"] {
+        let m = model_dir(name);
+        let blob = dir.path().join(format!("{name}.sgw"));
+        run_ok(
+            exe()
+                .arg("import-torch")
+                .arg(m.join("state_dict.pth"))
+                .arg("--hparams")
+                .arg(m.join("config.json"))
+                .arg("-o")
+                .arg(&blob)
+                .args(["--sample-rate", "16000"]),
+        );
+        let fx = npz(name, "fixture_b_reverse.npz");
+        for b in 0..2 {
+            let c = dir.path().join("c.npy");
+            let z = dir.path().join("z.npy");
+            let raw = dir.path().join("raw.npy");
+            let control = control_item(&fx, b);
+            let latents = z_item(&fx, b);
+            write_npy(&c, &control.shape, &control.data).unwrap();
+            write_npy(&z, &latents.shape, &latents.data).unwrap();
+            run_ok(
+                exe()
+                    .arg("synth")
+                    .arg("--model")
+                    .arg(&blob)
+                    .arg("--control-npy")
+                    .arg(&c)
+                    .arg("--z-npy")
+                    .arg(&z)
+                    .arg("--raw-out")
+                    .arg(&raw),
+            );
+            let poses = read_npy(&raw).unwrap();
+            assert_eq!(poses.shape, vec![35, 45]);
+            let err = max_abs_diff(&poses.data[5 * 45..], &sampled_item(&fx, b));
+            assert!(err <= 1e-4, "{name} item {b}: {err}");
+        }
+    }
+}
+
+#[test]
+fn features_match_librosa_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let mel = fixtures().join("melref");
+    for pad in ["constant", "reflect"] {
+        let out = dir.path().join("mel.npy");
+        run_ok(
+            exe()
+                .arg("features")
+                .arg(mel.join("arctic_a0007.wav"))
+                .arg("-o")
+                .arg(&out)
+                .args(["--pad", pad]),
+        );
+        let ours = read_npy(&out).unwrap();
+        let reference = read_npy(&mel.join(format!("arctic_a0007.{pad}.logmel.npy"))).unwrap();
+        assert_eq!(ours.shape, reference.shape);
+        let err = max_abs_diff(&ours.data, &reference.data);
+        assert!(err <= 1e-4, "{pad}: {err}");
+    }
+}
+
+#[test]
+fn inspect_and_bench_report_the_model() {
+    let text = run_ok(
+        exe()
+            .args(["inspect"])
+            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("models/default.sgw")),
+    );
+    assert!(
+        text.contains("flow_steps") && text.contains("features.pad"),
+        "{text}"
+    );
+    let json = run_ok(exe().args(["bench", "--frames", "20", "--warmup", "2", "--json"]));
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    for k in [
+        "per_frame_ms_median",
+        "real_time_factor",
+        "arena_bytes",
+        "weights_bytes",
+    ] {
+        assert!(v[k].as_f64().is_some_and(|x| x > 0.0), "{k} in {json}");
+    }
+}
