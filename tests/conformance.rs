@@ -21,7 +21,10 @@ fn reverse_error(name: &str, file: &str, quant: Quant) -> (f32, f32) {
         let s = m.sizes();
         assert_eq!(poses.frames(), control.shape[0] - s.lookahead, "N - F rows");
         let (head, generated) = poses.standardised.split_at(s.seqlen * s.pose);
-        assert!(head.iter().all(|&v| v == 0.0), "first L frames are the mean pose");
+        assert!(
+            head.iter().all(|&v| v == 0.0),
+            "first L frames are the mean pose"
+        );
         let reference = sampled_item(&fx, b);
         worst = worst.max(max_abs_diff(generated, &reference));
         all_ref.extend(reference);
@@ -74,7 +77,11 @@ fn hidden_state_after_first_frame_matches_reference() {
             if synth.next_consumes_latent() {
                 used += 1;
             }
-            synth.push_control_with_latent(control.row(i), latent, &mut |p| out.extend_from_slice(p.standardised)).unwrap();
+            synth
+                .push_control_with_latent(control.row(i), latent, &mut |p| {
+                    out.extend_from_slice(p.standardised)
+                })
+                .unwrap();
         }
         out
     };
@@ -91,7 +98,10 @@ fn arena_too_small_and_wrong_lengths_are_errors() {
     let blob = import_fixture("small_gru", Quant::Int8);
     let m = Model::from_bytes(&blob).unwrap();
     let mut small = vec![0f32; m.arena_len() - 1];
-    assert!(matches!(Synthesizer::new(&m, &mut small, 0), Err(stylegestures_runtime::Error::ArenaTooSmall { .. })));
+    assert!(matches!(
+        Synthesizer::new(&m, &mut small, 0),
+        Err(stylegestures_runtime::Error::ArenaTooSmall { .. })
+    ));
     let mut arena = vec![0f32; m.arena_len()];
     let mut synth = Synthesizer::new(&m, &mut arena, 0).unwrap();
     let mut sink = |_p: stylegestures_runtime::PoseFrame<'_>| {};

@@ -14,7 +14,9 @@ use stylegestures::import::{
 };
 
 fn fixture(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/stylegestures").join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/stylegestures")
+        .join(rel)
 }
 
 fn read_json(rel: &str) -> Json {
@@ -22,7 +24,11 @@ fn read_json(rel: &str) -> Json {
 }
 
 fn shape_of(v: &Json) -> Vec<usize> {
-    v.as_array().unwrap().iter().map(|d| d.as_u64().unwrap() as usize).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|d| d.as_u64().unwrap() as usize)
+        .collect()
 }
 
 /// All entries of a zip archive, in order.
@@ -41,7 +47,8 @@ fn unzip(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
 /// Write entries as a stored (uncompressed) zip archive, like torch does.
 fn rezip(entries: &[(String, Vec<u8>)]) -> Vec<u8> {
     let mut w = zip::ZipWriter::new(Cursor::new(Vec::new()));
-    let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+    let opts =
+        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
     for (name, data) in entries {
         w.start_file(name.as_str(), opts).unwrap();
         w.write_all(data).unwrap();
@@ -80,7 +87,10 @@ fn check_against_config(sd: &StateDict, config_rel: &str) {
         assert_eq!(want["dtype"], "float32");
         assert_eq!(t.shape, shape_of(&want["shape"]), "{name}");
         assert_eq!(t.data.len(), t.numel(), "{name}");
-        assert!(t.data.iter().all(|x| x.is_finite()), "{name} has non-finite values");
+        assert!(
+            t.data.iter().all(|x| x.is_finite()),
+            "{name} has non-finite values"
+        );
     }
     let total: usize = sd.iter().map(|(_, t)| t.numel()).sum();
     assert_eq!(total as u64, cfg["n_state_dict_elements"].as_u64().unwrap());
@@ -115,13 +125,19 @@ fn check_structure(sd: &StateDict, h: &Hparams) {
         let sign = sd.require(&key("invconv.sign_s")).unwrap();
         assert_eq!(sign.shape, vec![c]);
         assert!(sign.data.iter().all(|&x| x == 1.0 || x == -1.0));
-        assert_eq!(sd.require(&key("actnorm.bias")).unwrap().shape, vec![1, c, 1]);
+        assert_eq!(
+            sd.require(&key("actnorm.bias")).unwrap().shape,
+            vec![1, c, 1]
+        );
         let hc = h.hidden_channels;
         let w = sd.require(&key(&format!("f.{rnn}.weight_ih_l0"))).unwrap();
         assert_eq!(w.shape, vec![gates * hc, 22 + 927]);
         let w = sd.require(&key(&format!("f.{rnn}.weight_hh_l1"))).unwrap();
         assert_eq!(w.shape, vec![gates * hc, hc]);
-        assert_eq!(sd.require(&key("f.linear.weight")).unwrap().shape, vec![46, hc]);
+        assert_eq!(
+            sd.require(&key("f.linear.weight")).unwrap().shape,
+            vec![46, hc]
+        );
     }
     assert!(sd.require("flow.layers.99.invconv.p").is_err());
 }
@@ -161,7 +177,11 @@ fn tiny_trainer_checkpoint_yields_graph_tensors() {
         );
         // `first` is an f32 printed as f64; serde_json's default float parsing may be one f64
         // ulp off, which vanishes when rounding to f32.
-        assert_eq!(t.data[0], w["first"].as_f64().unwrap() as f32, "{name}: first element");
+        assert_eq!(
+            t.data[0],
+            w["first"].as_f64().unwrap() as f32,
+            "{name}: first element"
+        );
     }
     let h = Hparams::from_file(&fixture("tiny_trainer_ckpt/hparams.json")).unwrap();
     assert_eq!((h.k, h.hidden_channels), (2, 16));
@@ -183,10 +203,16 @@ fn any_top_folder_name_works() {
 #[test]
 fn hparams_from_fixtures() {
     let lstm = Hparams::from_file(&fixture("small_lstm/config.json")).unwrap();
-    assert_eq!((lstm.k, lstm.hidden_channels, lstm.network_model), (4, 64, NetworkModel::Lstm));
+    assert_eq!(
+        (lstm.k, lstm.hidden_channels, lstm.network_model),
+        (4, 64, NetworkModel::Lstm)
+    );
     assert_eq!(lstm.distribution, Distribution::Normal);
     assert_eq!((lstm.seqlen, lstm.n_lookahead, lstm.framerate), (5, 20, 20));
-    assert_eq!((lstm.lr, lstm.betas, lstm.eps), (0.0015, (0.9, 0.999), 1e-8));
+    assert_eq!(
+        (lstm.lr, lstm.betas, lstm.eps),
+        (0.0015, (0.9, 0.999), 1e-8)
+    );
     assert_eq!((lstm.warmup_steps, lstm.lr_minimum), (3000, 0.00015));
     assert_eq!((lstm.batch_size, lstm.num_batches), (80, 80000));
     assert_eq!((lstm.max_grad_clip, lstm.max_grad_norm), (5.0, 100.0));
@@ -229,7 +255,10 @@ fn non_zip_and_legacy_inputs() {
     // The start of a legacy (torch < 1.6) file: protocol-2 pickle of the magic number.
     let legacy = b"\x80\x02\x8a\x0al\xfc\x9cF\xf9 j\xa8P\x19.\x80\x02M\xe9\x03.";
     let e = format!("{:#}", load_state_dict_from_bytes(legacy).unwrap_err());
-    assert!(e.contains("legacy non-zip torch format; re-save with torch >= 1.6"), "{e}");
+    assert!(
+        e.contains("legacy non-zip torch format; re-save with torch >= 1.6"),
+        "{e}"
+    );
     // "PK" but not really a zip.
     assert!(load_state_dict_from_bytes(b"PK\x03\x04garbage").is_err());
 }
@@ -240,7 +269,10 @@ fn zip_without_data_pkl() {
         .into_iter()
         .filter(|(n, _)| !n.ends_with("data.pkl"))
         .collect();
-    let e = format!("{:#}", load_state_dict_from_bytes(&rezip(&entries)).unwrap_err());
+    let e = format!(
+        "{:#}",
+        load_state_dict_from_bytes(&rezip(&entries)).unwrap_err()
+    );
     assert!(e.contains("no data.pkl"), "{e}");
     let e = format!("{:#}", load_state_dict_from_bytes(&rezip(&[])).unwrap_err());
     assert!(e.contains("no data.pkl"), "{e}");
@@ -254,23 +286,51 @@ fn bad_storages_and_byteorder() {
             .iter()
             .filter_map(|(n, b)| f(n, b).map(|nb| (n.clone(), nb)))
             .collect();
-        format!("{:#}", load_state_dict_from_bytes(&rezip(&entries)).unwrap_err())
+        format!(
+            "{:#}",
+            load_state_dict_from_bytes(&rezip(&entries)).unwrap_err()
+        )
     };
     // A storage entry that is too short.
-    let e = edit(&|n, b| Some(if n == "save_0k1/data/0" { b[..b.len() - 4].to_vec() } else { b.to_vec() }));
+    let e = edit(&|n, b| {
+        Some(if n == "save_0k1/data/0" {
+            b[..b.len() - 4].to_vec()
+        } else {
+            b.to_vec()
+        })
+    });
     assert!(e.contains("expected 180"), "{e}");
     // ... too long.
-    let e = edit(&|n, b| Some(if n == "save_0k1/data/0" { [b, &[0u8; 4]].concat() } else { b.to_vec() }));
+    let e = edit(&|n, b| {
+        Some(if n == "save_0k1/data/0" {
+            [b, &[0u8; 4]].concat()
+        } else {
+            b.to_vec()
+        })
+    });
     assert!(e.contains("data/0"), "{e}");
     // A missing storage entry.
     let e = edit(&|n, b| (n != "save_0k1/data/3").then(|| b.to_vec()));
     assert!(e.contains("data/3"), "{e}");
     // Big-endian files are refused.
-    let e = edit(&|n, b| Some(if n.ends_with("/byteorder") { b"big".to_vec() } else { b.to_vec() }));
+    let e = edit(&|n, b| {
+        Some(if n.ends_with("/byteorder") {
+            b"big".to_vec()
+        } else {
+            b.to_vec()
+        })
+    });
     assert!(e.contains("little-endian"), "{e}");
     // Without a byteorder entry (older zip files) the file still loads.
-    let entries: Vec<_> = base.iter().filter(|(n, _)| !n.ends_with("/byteorder")).cloned().collect();
-    assert_eq!(load_state_dict_from_bytes(&rezip(&entries)).unwrap().len(), 34);
+    let entries: Vec<_> = base
+        .iter()
+        .filter(|(n, _)| !n.ends_with("/byteorder"))
+        .cloned()
+        .collect();
+    assert_eq!(
+        load_state_dict_from_bytes(&rezip(&entries)).unwrap().len(),
+        34
+    );
 }
 
 #[test]
@@ -281,7 +341,10 @@ fn truncated_files_are_errors() {
         let mut cuts: Vec<usize> = (0..64).map(|i| i * n / 64).collect();
         cuts.extend([1, 2, 3, 4, 21, 22, 30, n - 22, n - 21, n - 1]);
         for cut in cuts {
-            assert!(load_state_dict_from_bytes(&bytes[..cut]).is_err(), "{rel} cut at {cut}");
+            assert!(
+                load_state_dict_from_bytes(&bytes[..cut]).is_err(),
+                "{rel} cut at {cut}"
+            );
         }
     }
 }
@@ -289,20 +352,41 @@ fn truncated_files_are_errors() {
 #[test]
 fn truncated_pickles_are_errors() {
     let base = unzip(&tiny_ckpt_bytes());
-    let pkl = &base.iter().find(|(n, _)| n.ends_with("data.pkl")).unwrap().1;
+    let pkl = &base
+        .iter()
+        .find(|(n, _)| n.ends_with("data.pkl"))
+        .unwrap()
+        .1;
     for cut in (0..pkl.len()).step_by(97).chain([pkl.len() - 1]) {
         let entries: Vec<_> = base
             .iter()
-            .map(|(n, b)| (n.clone(), if n.ends_with("data.pkl") { pkl[..cut].to_vec() } else { b.clone() }))
+            .map(|(n, b)| {
+                (
+                    n.clone(),
+                    if n.ends_with("data.pkl") {
+                        pkl[..cut].to_vec()
+                    } else {
+                        b.clone()
+                    },
+                )
+            })
             .collect();
-        assert!(load_state_dict_from_bytes(&rezip(&entries)).is_err(), "pickle cut at {cut}");
+        assert!(
+            load_state_dict_from_bytes(&rezip(&entries)).is_err(),
+            "pickle cut at {cut}"
+        );
     }
 }
 
 #[test]
 fn mutated_pickles_never_panic() {
     let base = unzip(&tiny_ckpt_bytes());
-    let pkl = base.iter().find(|(n, _)| n.ends_with("data.pkl")).unwrap().1.clone();
+    let pkl = base
+        .iter()
+        .find(|(n, _)| n.ends_with("data.pkl"))
+        .unwrap()
+        .1
+        .clone();
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
     let mut errors = 0;
     let rounds = 400;
@@ -314,12 +398,24 @@ fn mutated_pickles_never_panic() {
                 0 => m[i] = rng.next() as u8,
                 1 => m[i] ^= 1 << rng.below(8),
                 // An opcode-ish byte, to reach more paths of the reader.
-                _ => m[i] = b"()tsuqhjrXKMJNQRb.\x80\x85\x86\x87\x88\x89\x8a\x8c\x94\x95\xff"[rng.below(29)],
+                _ => {
+                    m[i] = b"()tsuqhjrXKMJNQRb.\x80\x85\x86\x87\x88\x89\x8a\x8c\x94\x95\xff"
+                        [rng.below(29)]
+                }
             }
         }
         let entries: Vec<_> = base
             .iter()
-            .map(|(n, b)| (n.clone(), if n.ends_with("data.pkl") { m.clone() } else { b.clone() }))
+            .map(|(n, b)| {
+                (
+                    n.clone(),
+                    if n.ends_with("data.pkl") {
+                        m.clone()
+                    } else {
+                        b.clone()
+                    },
+                )
+            })
             .collect();
         match load_state_dict_from_bytes(&rezip(&entries)) {
             Err(e) => {
@@ -330,7 +426,10 @@ fn mutated_pickles_never_panic() {
             Ok(sd) => assert!(sd.len() <= 34, "round {round}"),
         }
     }
-    assert!(errors > rounds / 4, "only {errors} of {rounds} mutations were errors");
+    assert!(
+        errors > rounds / 4,
+        "only {errors} of {rounds} mutations were errors"
+    );
 }
 
 #[test]

@@ -15,7 +15,11 @@ fn blob() -> Vec<u8> {
 fn valid_blob_round_trips() {
     let b = blob();
     let decoded = Blob::from_bytes(&b).unwrap();
-    assert_eq!(decoded.to_vec().unwrap(), b, "decode -> encode is the identity");
+    assert_eq!(
+        decoded.to_vec().unwrap(),
+        b,
+        "decode -> encode is the identity"
+    );
     assert_eq!(decoded.dims.flow_steps, 4);
 }
 
@@ -25,7 +29,10 @@ fn truncated_blobs_are_errors() {
     // Every length from 0 up to a few KB, then a spread over the rest.
     let lens = (0..4096).chain((4096..b.len()).step_by(997));
     for n in lens {
-        assert!(Model::from_bytes(&b[..n]).is_err(), "truncated to {n} bytes was accepted");
+        assert!(
+            Model::from_bytes(&b[..n]).is_err(),
+            "truncated to {n} bytes was accepted"
+        );
     }
 }
 
@@ -36,7 +43,10 @@ fn wrong_magic_and_version() {
     assert_eq!(Blob::from_bytes(&b).unwrap_err(), Error::BadMagic);
     let mut b = blob();
     b[4] = 7; // version varint
-    assert_eq!(Blob::from_bytes(&b).unwrap_err(), Error::UnsupportedVersion(7));
+    assert_eq!(
+        Blob::from_bytes(&b).unwrap_err(),
+        Error::UnsupportedVersion(7)
+    );
 }
 
 #[test]
@@ -77,5 +87,8 @@ fn damaged_bodies_with_a_valid_crc_never_panic() {
         }
     }
     // All 200 truncations must fail; header damage mostly does (a changed name can stay valid).
-    assert!(rejected >= 250, "only {rejected} of 400 damaged blobs were rejected");
+    assert!(
+        rejected >= 250,
+        "only {rejected} of 400 damaged blobs were rejected"
+    );
 }

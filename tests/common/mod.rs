@@ -38,7 +38,10 @@ pub fn npz(name: &str, file: &str) -> std::collections::BTreeMap<String, Array> 
 pub fn control_item(fx: &std::collections::BTreeMap<String, Array>, b: usize) -> Array {
     let c = &fx["control"];
     let (n, ch) = (c.shape[1], c.shape[2]);
-    Array { shape: vec![n, ch], data: c.data[b * n * ch..(b + 1) * n * ch].to_vec() }
+    Array {
+        shape: vec![n, ch],
+        data: c.data[b * n * ch..(b + 1) * n * ch].to_vec(),
+    }
 }
 
 /// Fixture B's latents for batch item `b` as frames x D.
@@ -50,7 +53,10 @@ pub fn z_item(fx: &std::collections::BTreeMap<String, Array>, b: usize) -> Array
         let start = (f * batch + b) * d;
         data.extend_from_slice(&z.data[start..start + d]);
     }
-    Array { shape: vec![frames, d], data }
+    Array {
+        shape: vec![frames, d],
+        data,
+    }
 }
 
 /// Fixture B's reference poses for item `b`: frames x D.
@@ -62,7 +68,10 @@ pub fn sampled_item(fx: &std::collections::BTreeMap<String, Array>, b: usize) ->
 
 pub fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
     assert_eq!(a.len(), b.len());
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
 }
 
 pub fn std_dev(v: &[f32]) -> f32 {

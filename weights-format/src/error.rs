@@ -45,7 +45,9 @@ impl fmt::Display for Error {
             Error::TrailingBytes => f.write_str("weight blob has trailing bytes"),
             Error::Encode => f.write_str("weight blob could not be encoded"),
             Error::BadDimensions(what) => write!(f, "bad model dimensions: {what}"),
-            Error::SizeOverflow => f.write_str("a size computed from the model dimensions overflows"),
+            Error::SizeOverflow => {
+                f.write_str("a size computed from the model dimensions overflows")
+            }
             Error::BadTensor(what) => write!(f, "bad tensor: {what}"),
             Error::BadFeatures(what) => write!(f, "bad feature description: {what}"),
             Error::BadSkeleton(what) => write!(f, "bad skeleton: {what}"),

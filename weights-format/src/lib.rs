@@ -19,7 +19,7 @@ mod validate;
 pub use crc::crc32;
 pub use error::{Error, Result};
 pub use schema::*;
-pub use tensor::{DType, Tensor, TensorData};
 #[cfg(feature = "alloc")]
 pub use tensor::OwnedTensor;
+pub use tensor::{DType, Tensor, TensorData};
 pub use validate::ModelSizes;

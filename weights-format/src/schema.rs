@@ -35,7 +35,9 @@ impl CellType {
 pub enum Prior {
     Normal,
     /// Multivariate Student-t with `df` degrees of freedom (Studentising flow).
-    StudentT { df: f32 },
+    StudentT {
+        df: f32,
+    },
 }
 
 /// How librosa's centred STFT pads the signal ends.
@@ -197,7 +199,8 @@ impl<'a> Blob<'a> {
             return Err(Error::BadMagic);
         }
         // The version is checked before the checksum so an old file says so.
-        let (version, _) = postcard::take_from_bytes::<u16>(&bytes[4..]).map_err(|_| Error::TooShort)?;
+        let (version, _) =
+            postcard::take_from_bytes::<u16>(&bytes[4..]).map_err(|_| Error::TooShort)?;
         if version != FORMAT_VERSION {
             return Err(Error::UnsupportedVersion(version));
         }
@@ -206,7 +209,8 @@ impl<'a> Blob<'a> {
         if crc32(body) != stored {
             return Err(Error::ChecksumMismatch);
         }
-        let (blob, rest) = postcard::take_from_bytes::<Blob<'a>>(body).map_err(|_| Error::Decode)?;
+        let (blob, rest) =
+            postcard::take_from_bytes::<Blob<'a>>(body).map_err(|_| Error::Decode)?;
         if !rest.is_empty() {
             return Err(Error::TrailingBytes);
         }

@@ -172,7 +172,9 @@ mod owned {
             let mut values = Vec::new();
             let mut scales = Vec::new();
             match dtype {
-                DType::F32 => data.iter().for_each(|v| values.extend_from_slice(&v.to_le_bytes())),
+                DType::F32 => data
+                    .iter()
+                    .for_each(|v| values.extend_from_slice(&v.to_le_bytes())),
                 DType::F16 => data.iter().for_each(|v| {
                     values.extend_from_slice(&half::f16::from_f32(*v).to_bits().to_le_bytes())
                 }),
@@ -183,13 +185,23 @@ mod owned {
                         let scale = max / 127.0;
                         scales.extend_from_slice(&scale.to_le_bytes());
                         for v in row {
-                            let q = if scale > 0.0 { (v / scale).round().clamp(-127.0, 127.0) } else { 0.0 };
+                            let q = if scale > 0.0 {
+                                (v / scale).round().clamp(-127.0, 127.0)
+                            } else {
+                                0.0
+                            };
                             values.push(q as i8 as u8);
                         }
                     }
                 }
             }
-            Ok(OwnedTensor { rows: rows32, cols: cols32, dtype, values, scales })
+            Ok(OwnedTensor {
+                rows: rows32,
+                cols: cols32,
+                dtype,
+                values,
+                scales,
+            })
         }
 
         /// A vector (`len x 1`) kept in f32 whatever the model's quantisation.
@@ -202,9 +214,16 @@ mod owned {
             let data = match self.dtype {
                 DType::F32 => TensorData::F32(&self.values),
                 DType::F16 => TensorData::F16(&self.values),
-                DType::I8 => TensorData::I8 { scales: &self.scales, values: &self.values },
+                DType::I8 => TensorData::I8 {
+                    scales: &self.scales,
+                    values: &self.values,
+                },
             };
-            Tensor { rows: self.rows, cols: self.cols, data }
+            Tensor {
+                rows: self.rows,
+                cols: self.cols,
+                data,
+            }
         }
     }
 }
@@ -226,7 +245,11 @@ mod tests {
 
     #[test]
     fn get_out_of_range_is_none() {
-        let t = Tensor { rows: 1, cols: 1, data: TensorData::F32(&[0, 0, 128, 63]) };
+        let t = Tensor {
+            rows: 1,
+            cols: 1,
+            data: TensorData::F32(&[0, 0, 128, 63]),
+        };
         assert_eq!(t.get(0), Some(1.0));
         assert_eq!(t.get(1), None);
         assert_eq!(t.get(usize::MAX), None);

@@ -64,7 +64,9 @@ impl ModelSizes {
         }
         if let Prior::StudentT { df } = d.prior {
             if !(df.is_finite() && df > 0.0) {
-                return Err(Error::BadDimensions("Student-t df must be finite and positive"));
+                return Err(Error::BadDimensions(
+                    "Student-t df must be finite and positive",
+                ));
             }
         }
         let window = add(add(seqlen, 1)?, lookahead)?;
@@ -102,7 +104,8 @@ fn vector(t: &Tensor<'_>, len: usize, what: &'static str) -> Result<()> {
 }
 
 fn finite_positive(t: &Tensor<'_>) -> bool {
-    t.numel().is_ok_and(|n| (0..n).all(|i| t.get(i).is_some_and(|v| v.is_finite() && v > 0.0)))
+    t.numel()
+        .is_ok_and(|n| (0..n).all(|i| t.get(i).is_some_and(|v| v.is_finite() && v > 0.0)))
 }
 
 fn count_names(names: &str) -> usize {
@@ -115,13 +118,17 @@ fn count_names(names: &str) -> usize {
 
 fn validate_features(f: &Features<'_>, sizes: &ModelSizes) -> Result<()> {
     if f.fps == 0 || f.sample_rate == 0 || f.sample_rate % f.fps as u32 != 0 {
-        return Err(Error::BadFeatures("sample_rate must be a positive multiple of fps"));
+        return Err(Error::BadFeatures(
+            "sample_rate must be a positive multiple of fps",
+        ));
     }
     if f.hop != f.sample_rate / f.fps as u32 {
         return Err(Error::BadFeatures("hop must be sample_rate / fps"));
     }
     if !f.n_fft.is_power_of_two() || f.n_fft < 16 || f.n_fft > 1 << 16 {
-        return Err(Error::BadFeatures("n_fft must be a power of two in 16..=65536"));
+        return Err(Error::BadFeatures(
+            "n_fft must be a power of two in 16..=65536",
+        ));
     }
     if f.hop > 1 << 20 {
         return Err(Error::BadFeatures("hop is too large"));
@@ -130,19 +137,32 @@ fn validate_features(f: &Features<'_>, sizes: &ModelSizes) -> Result<()> {
         return Err(Error::BadFeatures("n_mels must be in 1..=control_dim"));
     }
     let nyquist = f.sample_rate as f32 / 2.0;
-    if !(f.fmin.is_finite() && f.fmax.is_finite() && f.fmin >= 0.0 && f.fmin < f.fmax && f.fmax <= nyquist) {
-        return Err(Error::BadFeatures("need 0 <= fmin < fmax <= sample_rate / 2"));
+    if !(f.fmin.is_finite()
+        && f.fmax.is_finite()
+        && f.fmin >= 0.0
+        && f.fmin < f.fmax
+        && f.fmax <= nyquist)
+    {
+        return Err(Error::BadFeatures(
+            "need 0 <= fmin < fmax <= sample_rate / 2",
+        ));
     }
     if !(f.power_floor.is_finite() && f.power_floor > 0.0) {
-        return Err(Error::BadFeatures("power_floor must be finite and positive"));
+        return Err(Error::BadFeatures(
+            "power_floor must be finite and positive",
+        ));
     }
     let np = count_names(f.pose_names);
     if np != 0 && np != sizes.pose {
-        return Err(Error::BadFeatures("pose_names must name every pose feature"));
+        return Err(Error::BadFeatures(
+            "pose_names must name every pose feature",
+        ));
     }
     let nc = count_names(f.control_names);
     if nc != 0 && nc != sizes.control {
-        return Err(Error::BadFeatures("control_names must name every control feature"));
+        return Err(Error::BadFeatures(
+            "control_names must name every control feature",
+        ));
     }
     Ok(())
 }
@@ -159,30 +179,41 @@ impl Blob<'_> {
         vector(&sc.control_std, s.control, "control_std must be [C]")?;
         vector(&sc.silence, s.control, "silence must be [C]")?;
         if !finite_positive(&sc.pose_std) || !finite_positive(&sc.control_std) {
-            return Err(Error::BadTensor("standard deviations must be finite and positive"));
+            return Err(Error::BadTensor(
+                "standard deviations must be finite and positive",
+            ));
         }
         if self.steps.len() != s.steps {
-            return Err(Error::BadDimensions("number of steps differs from flow_steps"));
+            return Err(Error::BadDimensions(
+                "number of steps differs from flow_steps",
+            ));
         }
         for step in &self.steps {
-            step.inverse.expect_shape(s.pose, s.pose, "inverse must be [D, D]")?;
+            step.inverse
+                .expect_shape(s.pose, s.pose, "inverse must be [D, D]")?;
             vector(&step.inverse_bias, s.pose, "inverse_bias must be [D]")?;
             if step.layers.len() != s.layers {
-                return Err(Error::BadDimensions("number of RNN layers differs from layers"));
+                return Err(Error::BadDimensions(
+                    "number of RNN layers differs from layers",
+                ));
             }
             for (i, l) in step.layers.iter().enumerate() {
                 let input = if i == 0 { s.rnn_in } else { s.hidden };
-                l.w_ih.expect_shape(s.gate_rows, input, "w_ih must be [gates*H, in]")?;
-                l.w_hh.expect_shape(s.gate_rows, s.hidden, "w_hh must be [gates*H, H]")?;
+                l.w_ih
+                    .expect_shape(s.gate_rows, input, "w_ih must be [gates*H, in]")?;
+                l.w_hh
+                    .expect_shape(s.gate_rows, s.hidden, "w_hh must be [gates*H, H]")?;
                 vector(&l.b_ih, s.gate_rows, "b_ih must be [gates*H]")?;
                 vector(&l.b_hh, s.gate_rows, "b_hh must be [gates*H]")?;
             }
-            step.out_w.expect_shape(2 * s.z2, s.hidden, "out_w must be [2*z2, H]")?;
+            step.out_w
+                .expect_shape(2 * s.z2, s.hidden, "out_w must be [2*z2, H]")?;
             vector(&step.out_b, 2 * s.z2, "out_b must be [2*z2]")?;
             if let Some(fw) = &step.forward {
                 vector(&fw.actnorm_bias, s.pose, "actnorm_bias must be [D]")?;
                 vector(&fw.actnorm_logs, s.pose, "actnorm_logs must be [D]")?;
-                fw.weight.expect_shape(s.pose, s.pose, "forward weight must be [D, D]")?;
+                fw.weight
+                    .expect_shape(s.pose, s.pose, "forward weight must be [D, D]")?;
             }
         }
         if let Some(sk) = &self.skeleton {
