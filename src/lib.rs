@@ -17,3 +17,4 @@ pub mod pose;
 pub mod rotation;
 pub mod synthesis;
 pub mod torch_flow;
+pub mod likelihood;

@@ -107,6 +107,15 @@ enum Command {
         #[arg(long, default_value = "")]
         notes: String,
     },
+    /// Likelihood (bits per frame, per sequence) of poses X (B x D x T .npy) given COND (B x cond x T).
+    Nll {
+        #[arg(long)]
+        model: PathBuf,
+        #[arg(long)]
+        x: PathBuf,
+        #[arg(long)]
+        cond: PathBuf,
+    },
     /// Per-frame latency, real-time factor, arena and weight bytes of a model.
     Bench {
         #[arg(long)]

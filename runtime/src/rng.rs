@@ -24,6 +24,16 @@ impl Pcg32 {
         rng
     }
 
+    /// The full generator state, for checkpoints: `(state, increment)`.
+    pub fn to_state(&self) -> (u64, u64) {
+        (self.state, self.inc)
+    }
+
+    /// Restores a generator saved with [`to_state`](Self::to_state) (the increment is forced odd).
+    pub fn from_state(state: u64, inc: u64) -> Self {
+        Pcg32 { state, inc: inc | 1 }
+    }
+
     pub fn next_u32(&mut self) -> u32 {
         let old = self.state;
         self.state = old.wrapping_mul(MULT).wrapping_add(self.inc);

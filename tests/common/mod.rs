@@ -17,9 +17,18 @@ pub fn model_dir(name: &str) -> PathBuf {
 
 /// Imports a fixture model (random weights) at `quant`, with the bundled skeleton.
 pub fn import_fixture(name: &str, quant: Quant) -> Vec<u8> {
+    import_as(name, &model_dir(name).join("config.json"), quant)
+}
+
+/// Imports fixture `name`'s weights with another hparams file (f32).
+pub fn import_with_hparams(name: &str, hparams: &Path) -> Vec<u8> {
+    import_as(name, hparams, Quant::F32)
+}
+
+fn import_as(name: &str, hparams: &Path, quant: Quant) -> Vec<u8> {
     let dir = model_dir(name);
     let opts = ImportOptions {
-        hparams: dir.join("config.json"),
+        hparams: hparams.to_path_buf(),
         quant,
         sample_rate: 16000,
         pad: PadMode::Reflect,
