@@ -681,11 +681,10 @@ impl Bvh {
 
     /// Number of frames (0 when there are no channels).
     pub fn frames(&self) -> usize {
-        if self.num_channels == 0 {
-            0
-        } else {
-            self.motion.len() / self.num_channels
-        }
+        self.motion
+            .len()
+            .checked_div(self.num_channels)
+            .unwrap_or(0)
     }
 
     /// Frame `i` (all channels). Returns an empty slice when `i` is out of range.
@@ -795,7 +794,7 @@ impl Bvh {
         if used.iter().any(|u| !u) {
             return err("channel columns not all used".into());
         }
-        if self.num_channels > 0 && self.motion.len() % self.num_channels != 0 {
+        if self.num_channels > 0 && !self.motion.len().is_multiple_of(self.num_channels) {
             return err("motion length is not a multiple of the channel count".into());
         }
         Ok(())

@@ -171,7 +171,7 @@ pub fn features_to_bvh(
     if dim == 0 {
         bail!("pose layout has no joints");
     }
-    if features.len() % dim != 0 {
+    if !features.len().is_multiple_of(dim) {
         bail!(
             "feature length {} is not a multiple of the feature dimension {dim}",
             features.len()
