@@ -223,6 +223,22 @@ fn run(cli: Cli) -> Result<()> {
             fsutil::write_atomic(&output, &blob)?;
             eprintln!("wrote {} ({} bytes)", output.display(), blob.len());
         }
+        Command::Nll { model, x, cond } => {
+            let bytes = synthesis::load_model_bytes(Some(&model))?;
+            let m = synthesis::model(&bytes)?;
+            let xa = npyio::read_npy(&x)?;
+            let ca = npyio::read_npy(&cond)?;
+            let (b, t) = match (xa.shape.as_slice(), ca.shape.as_slice()) {
+                ([b, _, t], [b2, _, t2]) if b == b2 && t == t2 => (*b, *t),
+                _ => bail!(
+                    "X must be B x D x T and COND B x cond x T with the same B and T (got {:?} and {:?})",
+                    xa.shape,
+                    ca.shape
+                ),
+            };
+            let nll = stylegestures::likelihood::nll(&m, &xa.data, &ca.data, b, t)?;
+            println!("{}", serde_json::json!({ "nll": nll }));
+        }
         Command::Bench {
             model,
             frames,

@@ -274,3 +274,44 @@ fn inspect_and_bench_report_the_model() {
         assert!(v[k].as_f64().is_some_and(|x| x > 0.0), "{k} in {json}");
     }
 }
+
+#[test]
+fn nll_command_matches_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = model_dir("small_gru");
+    let blob = dir.path().join("m.sgw");
+    run_ok(
+        exe()
+            .arg("import-torch")
+            .arg(m.join("state_dict.pth"))
+            .arg("--hparams")
+            .arg(m.join("config.json"))
+            .arg("-o")
+            .arg(&blob),
+    );
+    let fx = npz("small_gru", "fixture_a_forward.npz");
+    let (x, c) = (dir.path().join("x.npy"), dir.path().join("c.npy"));
+    write_npy(&x, &fx["x"].shape, &fx["x"].data).unwrap();
+    write_npy(&c, &fx["cond"].shape, &fx["cond"].data).unwrap();
+    let out = run_ok(
+        exe()
+            .arg("nll")
+            .arg("--model")
+            .arg(&blob)
+            .arg("--x")
+            .arg(&x)
+            .arg("--cond")
+            .arg(&c),
+    );
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let nll: Vec<f64> = v["nll"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert_eq!(nll.len(), 3);
+    for (o, r) in nll.iter().zip(&fx["nll"].data) {
+        assert!(((o - *r as f64) / *r as f64).abs() <= 1e-4);
+    }
+}
