@@ -13,7 +13,11 @@ fn dense(t: &Tensor<'_>) -> Vec<f64> {
 fn matvec(w: &[f64], x: &[f64], y: &mut [f64]) {
     let cols = x.len();
     for (r, yv) in y.iter_mut().enumerate() {
-        *yv = w[r * cols..(r + 1) * cols].iter().zip(x).map(|(a, b)| a * b).sum();
+        *yv = w[r * cols..(r + 1) * cols]
+            .iter()
+            .zip(x)
+            .map(|(a, b)| a * b)
+            .sum();
     }
 }
 
@@ -61,7 +65,13 @@ fn rnn_step(cell: CellType, l: &Layer, x: &[f64], state: &mut [f64], hidden: usi
 
 /// Per-sequence nll in bits per frame of `x` ([B, D, T]) given `cond` ([B, cond, T]),
 /// the reference's layout. RNN states start at zero for each sequence.
-pub fn nll(model: &Model<'_>, x: &[f32], cond: &[f32], batch: usize, frames: usize) -> Result<Vec<f64>> {
+pub fn nll(
+    model: &Model<'_>,
+    x: &[f32],
+    cond: &[f32],
+    batch: usize,
+    frames: usize,
+) -> Result<Vec<f64>> {
     let s = *model.sizes();
     let (d, nc, h) = (s.pose, s.cond, s.hidden);
     if x.len() != batch * d * frames || cond.len() != batch * nc * frames {
@@ -81,7 +91,9 @@ pub fn nll(model: &Model<'_>, x: &[f32], cond: &[f32], batch: usize, frames: usi
     }
     let mut steps = Vec::new();
     for (k, st) in blob.steps.iter().enumerate() {
-        let Some(fw) = &st.forward else { bail!("step {k} of this model has no forward parameters") };
+        let Some(fw) = &st.forward else {
+            bail!("step {k} of this model has no forward parameters")
+        };
         steps.push(StepW {
             bias: dense(&fw.actnorm_bias),
             logs: dense(&fw.actnorm_logs),
@@ -90,7 +102,12 @@ pub fn nll(model: &Model<'_>, x: &[f32], cond: &[f32], batch: usize, frames: usi
             layers: st
                 .layers
                 .iter()
-                .map(|l| Layer { w_ih: dense(&l.w_ih), w_hh: dense(&l.w_hh), b_ih: dense(&l.b_ih), b_hh: dense(&l.b_hh) })
+                .map(|l| Layer {
+                    w_ih: dense(&l.w_ih),
+                    w_hh: dense(&l.w_hh),
+                    b_ih: dense(&l.b_ih),
+                    b_hh: dense(&l.b_hh),
+                })
                 .collect(),
             out_w: dense(&st.out_w),
             out_b: dense(&st.out_b),
@@ -99,10 +116,16 @@ pub fn nll(model: &Model<'_>, x: &[f32], cond: &[f32], batch: usize, frames: usi
     let mut out = Vec::with_capacity(batch);
     for b in 0..batch {
         // z[t][c]
-        let mut z: Vec<Vec<f64>> =
-            (0..frames).map(|t| (0..d).map(|c| x[(b * d + c) * frames + t] as f64).collect()).collect();
-        let cond_t: Vec<Vec<f64>> =
-            (0..frames).map(|t| (0..nc).map(|c| cond[(b * nc + c) * frames + t] as f64).collect()).collect();
+        let mut z: Vec<Vec<f64>> = (0..frames)
+            .map(|t| (0..d).map(|c| x[(b * d + c) * frames + t] as f64).collect())
+            .collect();
+        let cond_t: Vec<Vec<f64>> = (0..frames)
+            .map(|t| {
+                (0..nc)
+                    .map(|c| cond[(b * nc + c) * frames + t] as f64)
+                    .collect()
+            })
+            .collect();
         let mut logdet = 0f64;
         for st in &steps {
             logdet += frames as f64 * (st.logs.iter().sum::<f64>() + st.w_logdet);
@@ -110,13 +133,19 @@ pub fn nll(model: &Model<'_>, x: &[f32], cond: &[f32], batch: usize, frames: usi
             let mut input = vec![0f64; s.z1 + nc];
             let mut hbuf = vec![0f64; 2 * s.z2];
             for t in 0..frames {
-                let an: Vec<f64> = (0..d).map(|c| (z[t][c] + st.bias[c]) * st.logs[c].exp()).collect();
+                let an: Vec<f64> = (0..d)
+                    .map(|c| (z[t][c] + st.bias[c]) * st.logs[c].exp())
+                    .collect();
                 matvec(&st.w, &an, &mut z[t]);
                 input[..s.z1].copy_from_slice(&z[t][..s.z1]);
                 input[s.z1..].copy_from_slice(&cond_t[t]);
                 for (l, layer) in st.layers.iter().enumerate() {
                     let (below, here) = state.split_at_mut(l * per_state);
-                    let xin: Vec<f64> = if l == 0 { input.clone() } else { below[(l - 1) * per_state..][..h].to_vec() };
+                    let xin: Vec<f64> = if l == 0 {
+                        input.clone()
+                    } else {
+                        below[(l - 1) * per_state..][..h].to_vec()
+                    };
                     rnn_step(cell, layer, &xin, &mut here[..per_state], h);
                 }
                 let top = &state[(st.layers.len() - 1) * per_state..][..h];
@@ -131,11 +160,23 @@ pub fn nll(model: &Model<'_>, x: &[f32], cond: &[f32], batch: usize, frames: usi
         }
         let dd = d as f64;
         let logp: f64 = match blob.dims.prior {
-            Prior::Normal => z.iter().flatten().map(|v| -0.5 * (v * v + (2.0 * std::f64::consts::PI).ln())).sum(),
+            Prior::Normal => z
+                .iter()
+                .flatten()
+                .map(|v| -0.5 * (v * v + (2.0 * std::f64::consts::PI).ln()))
+                .sum(),
             Prior::StudentT { df } => {
                 let df = df as f64;
-                let c = libm::lgamma((df + dd) / 2.0) - libm::lgamma(df / 2.0) - dd / 2.0 * (std::f64::consts::PI * df).ln();
-                z.iter().map(|zt| c - 0.5 * (df + dd) * (1.0 + zt.iter().map(|v| v * v).sum::<f64>() / df).ln()).sum()
+                let c = libm::lgamma((df + dd) / 2.0)
+                    - libm::lgamma(df / 2.0)
+                    - dd / 2.0 * (std::f64::consts::PI * df).ln();
+                z.iter()
+                    .map(|zt| {
+                        c - 0.5
+                            * (df + dd)
+                            * (1.0 + zt.iter().map(|v| v * v).sum::<f64>() / df).ln()
+                    })
+                    .sum()
             }
         };
         out.push(-(logdet + logp) / (std::f64::consts::LN_2 * frames as f64));

@@ -9,7 +9,11 @@ use stylegestures::synthesis::model;
 
 #[test]
 fn blob_nll_matches_reference() {
-    for (name, weights) in [("small_lstm", "small_lstm"), ("small_gru", "small_gru"), ("small_lstm_studentT", "small_lstm")] {
+    for (name, weights) in [
+        ("small_lstm", "small_lstm"),
+        ("small_gru", "small_gru"),
+        ("small_lstm_studentT", "small_lstm"),
+    ] {
         let mut blob = import_fixture(weights, Quant::F32);
         if name.ends_with("studentT") {
             // same weights, Student-t prior: re-import with that config's hparams

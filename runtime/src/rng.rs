@@ -31,7 +31,10 @@ impl Pcg32 {
 
     /// Restores a generator saved with [`to_state`](Self::to_state) (the increment is forced odd).
     pub fn from_state(state: u64, inc: u64) -> Self {
-        Pcg32 { state, inc: inc | 1 }
+        Pcg32 {
+            state,
+            inc: inc | 1,
+        }
     }
 
     pub fn next_u32(&mut self) -> u32 {
