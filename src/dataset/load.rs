@@ -1,0 +1,303 @@
+//! Loading a GENEA / Trinity style directory into a [`Dataset`].
+
+use super::{Dataset, DatasetConfig, Sequence};
+use crate::audio::{log_mel, read_wav};
+use crate::bvh::Bvh;
+use crate::pose::{self, PoseLayout};
+use anyhow::{anyhow, bail, Context, Result};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use stylegestures_runtime::frontend::MelConfig;
+
+/// Files of `dir` whose extension is `ext` (case-insensitive), by stem. Entries whose names
+/// are not UTF-8 are reported in `skipped`.
+fn list_files(
+    dir: &Path,
+    ext: &str,
+    skipped: &mut Vec<String>,
+) -> Result<BTreeMap<String, PathBuf>> {
+    let mut out = BTreeMap::new();
+    let rd =
+        std::fs::read_dir(dir).with_context(|| format!("reading directory {}", dir.display()))?;
+    for entry in rd {
+        let entry = entry.with_context(|| format!("reading directory {}", dir.display()))?;
+        let path = entry.path();
+        let is_ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| e.eq_ignore_ascii_case(ext));
+        if !is_ext || !path.is_file() {
+            continue;
+        }
+        match path.file_stem().and_then(|s| s.to_str()) {
+            Some(stem) => {
+                out.insert(stem.to_string(), path.clone());
+            }
+            None => skipped.push(format!("{}: the file name is not UTF-8", path.display())),
+        }
+    }
+    Ok(out)
+}
+
+/// The held-out names: `DIR/heldout.txt` if it exists, else `cfg.heldout`, else the last name
+/// when there are at least two. Every listed name must be one of `names`.
+fn heldout_names(dir: &Path, cfg: &DatasetConfig, names: &[String]) -> Result<BTreeSet<String>> {
+    let file = dir.join("heldout.txt");
+    let (list, origin): (Vec<String>, String) = if file.is_file() {
+        let text = std::fs::read_to_string(&file)
+            .with_context(|| format!("reading {}", file.display()))?;
+        let list = text
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty() && !l.starts_with('#'))
+            .map(str::to_string)
+            .collect();
+        (list, file.display().to_string())
+    } else if let Some(list) = &cfg.heldout {
+        (list.clone(), "the configured held-out list".to_string())
+    } else {
+        let list = match names {
+            [_, .., last] => vec![last.clone()],
+            _ => Vec::new(),
+        };
+        (list, String::new())
+    };
+    let known: BTreeSet<&str> = names.iter().map(String::as_str).collect();
+    let mut out = BTreeSet::new();
+    for n in list {
+        let stem = n
+            .strip_suffix(".bvh")
+            .or_else(|| n.strip_suffix(".wav"))
+            .unwrap_or(&n);
+        if !known.contains(stem) {
+            bail!(
+                "{origin}: held-out file '{n}' is not one of the matched files ({})",
+                names.join(", ")
+            );
+        }
+        out.insert(stem.to_string());
+    }
+    Ok(out)
+}
+
+/// One file pair, prepared but not standardised.
+struct Loaded {
+    motion: Bvh,
+    layout: PoseLayout,
+    pose: Vec<f32>,
+    mirrored: Option<Vec<f32>>,
+    control: Vec<f32>,
+    frames: usize,
+}
+
+fn load_pair(
+    bvh_path: &Path,
+    wav_path: &Path,
+    cfg: &DatasetConfig,
+    mel: &MelConfig,
+    mirror: bool,
+) -> Result<Loaded> {
+    let names: Vec<&str> = cfg.joints.iter().map(String::as_str).collect();
+    let bvh = Bvh::from_file(bvh_path)?;
+    let ctx = || format!("BVH file {}", bvh_path.display());
+    let layout = if cfg.allow_missing_joints {
+        PoseLayout::reference_order_present(&bvh, &names)
+    } else {
+        PoseLayout::reference_order(&bvh, &names)
+    }
+    .with_context(ctx)?;
+    if layout.is_empty() {
+        bail!(
+            "BVH file {}: none of the joints {} is in the skeleton",
+            bvh_path.display(),
+            names.join(", ")
+        );
+    }
+    let mut motion = pose::decimate(&bvh, cfg.fps as f64).with_context(ctx)?;
+    drop(bvh);
+    pose::hip_centric(&mut motion);
+    let to_f32 = |v: Vec<f64>| v.into_iter().map(|x| x as f32).collect::<Vec<f32>>();
+    let feats = to_f32(pose::bvh_to_features(&motion, &layout).with_context(ctx)?);
+    let mirrored = if mirror {
+        let m = pose::mirror(&motion).with_context(ctx)?;
+        Some(to_f32(
+            pose::bvh_to_features(&m, &layout).with_context(ctx)?,
+        ))
+    } else {
+        None
+    };
+    let audio = read_wav(wav_path)?;
+    let control = log_mel(&audio, mel).with_context(|| {
+        format!(
+            "audio file {}: computing log-mel features",
+            wav_path.display()
+        )
+    })?;
+    let (d, c) = (layout.dim(), mel.n_mels);
+    let frames = motion.frames().min(control.len() / c.max(1));
+    let cut = |mut v: Vec<f32>, dim: usize| {
+        v.truncate(frames * dim);
+        v
+    };
+    Ok(Loaded {
+        pose: cut(feats, d),
+        mirrored: mirrored.map(|m| cut(m, d)),
+        control: cut(control, c),
+        frames,
+        layout,
+        motion,
+    })
+}
+
+impl Dataset {
+    /// Loads `DIR/bvh/NAME.bvh` + `DIR/audio/NAME.wav` pairs (see the module docs for the
+    /// processing). Files without a partner are left out and listed in [`Dataset::skipped`]; it
+    /// is an error when no pair matches. Held-out (validation) files: the names in
+    /// `DIR/heldout.txt` (one per line, blank lines and `#` comments ignored) if it exists,
+    /// otherwise `cfg.heldout`, otherwise the last name alphabetically when there are at least
+    /// two pairs. All files must give the same pose features. Errors name the file; it is also
+    /// an error when no training sequence is as long as one window. Shows a progress bar on a
+    /// terminal.
+    pub fn load(dir: &Path, cfg: &DatasetConfig) -> Result<Dataset> {
+        cfg.validate()?;
+        let mel = cfg.mel_config()?;
+        let bvh_dir = dir.join("bvh");
+        let audio_dir = dir.join("audio");
+        for (sub, what) in [(&bvh_dir, "BVH"), (&audio_dir, "WAV")] {
+            if !sub.is_dir() {
+                bail!(
+                    "{}: no such directory (expected {what} files there: DIR/bvh/NAME.bvh with DIR/audio/NAME.wav)",
+                    sub.display()
+                );
+            }
+        }
+        let mut skipped = Vec::new();
+        let bvhs = list_files(&bvh_dir, "bvh", &mut skipped)?;
+        let wavs = list_files(&audio_dir, "wav", &mut skipped)?;
+        let mut pairs: Vec<(String, PathBuf, PathBuf)> = Vec::new();
+        let mut unmatched = Vec::new();
+        for (name, p) in &bvhs {
+            match wavs.get(name) {
+                Some(w) => pairs.push((name.clone(), p.clone(), w.clone())),
+                None => unmatched.push(format!(
+                    "{}: no {}",
+                    p.display(),
+                    audio_dir.join(format!("{name}.wav")).display()
+                )),
+            }
+        }
+        for (name, p) in &wavs {
+            if !bvhs.contains_key(name) {
+                unmatched.push(format!(
+                    "{}: no {}",
+                    p.display(),
+                    bvh_dir.join(format!("{name}.bvh")).display()
+                ));
+            }
+        }
+        if pairs.is_empty() {
+            if unmatched.is_empty() {
+                bail!(
+                    "{}: no BVH files (and {}: no WAV files)",
+                    bvh_dir.display(),
+                    audio_dir.display()
+                );
+            }
+            bail!(
+                "no BVH file in {} has a WAV file of the same name in {}: {}",
+                bvh_dir.display(),
+                audio_dir.display(),
+                unmatched.join("; ")
+            );
+        }
+        skipped.extend(unmatched);
+        let names: Vec<String> = pairs.iter().map(|p| p.0.clone()).collect();
+        let heldout = heldout_names(dir, cfg, &names)?;
+        if heldout.len() == pairs.len() {
+            bail!(
+                "{}: every file is held out for validation; nothing is left for training",
+                dir.display()
+            );
+        }
+
+        let bar = indicatif::ProgressBar::new(pairs.len() as u64);
+        if let Ok(style) =
+            indicatif::ProgressStyle::with_template("loading data {bar:30} {pos}/{len} {msg}")
+        {
+            bar.set_style(style);
+        }
+        let mut train = Vec::new();
+        let mut valid = Vec::new();
+        let mut first: Option<(PathBuf, PoseLayout, Bvh)> = None;
+        let mut first_train: Option<Bvh> = None;
+        for (name, bvh_path, wav_path) in &pairs {
+            bar.set_message(name.clone());
+            let is_valid = heldout.contains(name);
+            let l = load_pair(bvh_path, wav_path, cfg, &mel, cfg.mirror && !is_valid)?;
+            match &first {
+                None => first = Some((bvh_path.clone(), l.layout.clone(), l.motion.clone())),
+                Some((p0, lay0, _)) => {
+                    if l.layout.names != lay0.names {
+                        bail!(
+                            "BVH file {}: pose joints [{}] differ from those of {} [{}]",
+                            bvh_path.display(),
+                            l.layout.names.join(", "),
+                            p0.display(),
+                            lay0.names.join(", ")
+                        );
+                    }
+                }
+            }
+            let seq = |pose: Vec<f32>, mirrored: bool, control: Vec<f32>| Sequence {
+                name: name.clone(),
+                mirrored,
+                frames: l.frames,
+                pose,
+                control,
+            };
+            if is_valid {
+                valid.push(seq(l.pose, false, l.control));
+            } else {
+                if first_train.is_none() {
+                    first_train = Some(l.motion.clone());
+                }
+                match l.mirrored {
+                    Some(m) => {
+                        train.push(seq(l.pose, false, l.control.clone()));
+                        train.push(seq(m, true, l.control));
+                    }
+                    None => train.push(seq(l.pose, false, l.control)),
+                }
+            }
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        let (_, layout, _) = first.ok_or_else(|| anyhow!("no files loaded"))?;
+        let skeleton = first_train.ok_or_else(|| anyhow!("no training files loaded"))?;
+        let mut ds = Dataset::from_sequences(
+            cfg.clone(),
+            layout.feature_names(),
+            mel.n_mels,
+            train,
+            valid,
+        )
+        .with_context(|| format!("preparing the data of {}", dir.display()))?;
+        if ds.train_windows() == 0 {
+            bail!(
+                "{}: no training sequence has at least {} frames ({:.1} s) after aligning motion and audio: {}",
+                dir.display(),
+                cfg.window,
+                cfg.window as f64 / cfg.fps as f64,
+                ds.short_sequences.join(", ")
+            );
+        }
+        ds.pose_joints = layout.names.clone();
+        ds.skeleton_hierarchy = skeleton.hierarchy_text();
+        ds.constant_frame = pose::constant_frame(&skeleton)
+            .into_iter()
+            .map(|v| v as f32)
+            .collect();
+        ds.skipped = skipped;
+        Ok(ds)
+    }
+}
