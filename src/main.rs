@@ -116,6 +116,24 @@ enum Command {
         #[arg(long)]
         cond: PathBuf,
     },
+    /// Write a synthetic speaker's speech WAVs and matching gesture BVHs (a training test bed).
+    MakeDemoData {
+        dir: PathBuf,
+        /// Number of WAV/BVH pairs.
+        #[arg(long, default_value_t = 24)]
+        files: usize,
+        /// Length of each file in seconds.
+        #[arg(long, default_value_t = 40.0)]
+        seconds: f32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Audio sample rate of the WAVs.
+        #[arg(long, default_value_t = 16000)]
+        sample_rate: u32,
+        /// Use the procedural speech-like audio even where espeak-ng is installed.
+        #[arg(long)]
+        procedural: bool,
+    },
     /// Per-frame latency, real-time factor, arena and weight bytes of a model.
     Bench {
         #[arg(long)]
@@ -238,6 +256,23 @@ fn run(cli: Cli) -> Result<()> {
             };
             let nll = stylegestures::likelihood::nll(&m, &xa.data, &ca.data, b, t)?;
             println!("{}", serde_json::json!({ "nll": nll }));
+        }
+        Command::MakeDemoData { dir, files, seconds, seed, sample_rate, procedural } => {
+            let opts = stylegestures::demo::DemoOptions {
+                files,
+                seconds_per_file: seconds,
+                seed,
+                sample_rate,
+                force_procedural: procedural,
+            };
+            let r = stylegestures::demo::make_demo_data(&dir, &opts)?;
+            eprintln!(
+                "wrote {} files ({:.0} s of speech) to {} using {}",
+                r.files,
+                r.total_seconds,
+                dir.display(),
+                r.espeak_version.as_deref().map_or("the procedural fallback (espeak-ng not used)".to_string(), |v| format!("espeak-ng {v}"))
+            );
         }
         Command::Bench {
             model,

@@ -1,0 +1,277 @@
+//! The training configuration: TOML (our own) or the original StyleGestures hparams JSON.
+
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use serde::{Deserialize, Serialize};
+use stylegestures_weights::{CellType, Prior};
+
+use crate::import::{Distribution, Hparams, NetworkModel};
+
+/// Coupling network cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Cell {
+    Lstm,
+    Gru,
+}
+
+/// Prior of the flow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PriorKind {
+    Normal,
+    #[serde(alias = "student_t", alias = "studentT")]
+    StudentT,
+}
+
+/// Everything a training run needs. Defaults are the GENEA 2020 StyleGestures entry.
+/// Every field is optional in TOML; unknown keys are refused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    // model
+    /// Flow steps K.
+    pub k: usize,
+    /// RNN hidden size H.
+    pub hidden: usize,
+    pub cell: Cell,
+    pub prior: PriorKind,
+    /// Student-t degrees of freedom (used when `prior = "studentt"`).
+    pub df: f64,
+    /// Past poses in the conditioning.
+    pub seqlen: usize,
+    /// Future control frames in the conditioning.
+    pub lookahead: usize,
+    // data
+    /// Windows per batch.
+    pub batch_size: usize,
+    /// Frames per training window (for the data source and the benchmark).
+    pub window: usize,
+    /// Probability of zeroing each past-pose slot of the conditioning (per slot and frame).
+    pub pose_dropout: f64,
+    // optimisation
+    /// Total optimisation steps.
+    pub steps: u64,
+    /// Peak learning rate of the Noam schedule.
+    pub lr: f64,
+    pub warmup: u64,
+    /// Lower bound of the learning rate after the warm-up.
+    pub lr_floor: f64,
+    pub beta1: f64,
+    pub beta2: f64,
+    pub eps: f64,
+    /// Clip every gradient value to [-v, v]; negative = off. Always off for Student-t.
+    pub clip_value: f64,
+    /// Clip the global gradient norm; negative = off. Always off for Student-t.
+    pub clip_norm: f64,
+    /// Seed of the run's PCG32 (initialisation, batches, dropout).
+    pub seed: u64,
+    // bookkeeping
+    /// Log the training loss every N steps (0 = never).
+    pub log_every: u64,
+    /// Validation NLL every N steps (0 = never).
+    pub val_every: u64,
+    /// Checkpoint every N steps (0 = only at the end).
+    pub checkpoint_every: u64,
+    /// Call the sample callback every N steps (0 = never).
+    pub sample_every: u64,
+    /// Start afresh even if the run folder already holds a checkpoint (it is replaced).
+    pub overwrite: bool,
+    /// Show the progress bar.
+    pub progress: bool,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            k: 16,
+            hidden: 512,
+            cell: Cell::Lstm,
+            prior: PriorKind::Normal,
+            df: 50.0,
+            seqlen: 5,
+            lookahead: 20,
+            batch_size: 80,
+            window: 95,
+            pose_dropout: 0.4,
+            steps: 80_000,
+            lr: 1.5e-3,
+            warmup: 3000,
+            lr_floor: 1.5e-4,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            clip_value: 5.0,
+            clip_norm: 100.0,
+            seed: 0,
+            log_every: 50,
+            val_every: 500,
+            checkpoint_every: 1000,
+            sample_every: 40_000,
+            overwrite: false,
+            progress: true,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Reads a TOML config, or the original StyleGestures hparams JSON (`.json`, or any file
+    /// whose first non-blank character is `{`).
+    pub fn from_file(path: &Path) -> Result<TrainConfig> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot read config", path.display()))?;
+        let is_json = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+            || text.trim_start().starts_with('{');
+        let cfg = if is_json {
+            Self::from_hparams_json(&text)
+        } else {
+            Self::from_toml_str(&text)
+        }
+        .with_context(|| format!("{}: bad training config", path.display()))?;
+        cfg.validate()
+            .with_context(|| format!("{}: bad training config", path.display()))?;
+        Ok(cfg)
+    }
+
+    pub fn from_toml_str(s: &str) -> Result<TrainConfig> {
+        let cfg: TrainConfig = toml::from_str(s).context("invalid TOML training config")?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("TrainConfig serialises")
+    }
+
+    /// Maps the StyleGestures hparams (Glow.K, hidden_channels, network_model, distribution,
+    /// Train.batch_size / num_batches / max_grad_clip / max_grad_norm / *_gap, Optim.args,
+    /// Optim.Schedule.args, Data.seqlen / n_lookahead / dropout) onto a config.
+    pub fn from_hparams_json(s: &str) -> Result<TrainConfig> {
+        let hp = Hparams::from_json_str(s)?;
+        let mut cfg = TrainConfig {
+            k: hp.k,
+            hidden: hp.hidden_channels,
+            cell: match hp.network_model {
+                NetworkModel::Lstm => Cell::Lstm,
+                NetworkModel::Gru => Cell::Gru,
+            },
+            seqlen: hp.seqlen,
+            lookahead: hp.n_lookahead,
+            pose_dropout: hp.dropout,
+            batch_size: hp.batch_size,
+            steps: hp.num_batches,
+            lr: hp.lr,
+            beta1: hp.betas.0,
+            beta2: hp.betas.1,
+            eps: hp.eps,
+            warmup: hp.warmup_steps,
+            lr_floor: hp.lr_minimum,
+            clip_value: hp.max_grad_clip,
+            clip_norm: hp.max_grad_norm,
+            ..TrainConfig::default()
+        };
+        match hp.distribution {
+            Distribution::Normal => cfg.prior = PriorKind::Normal,
+            Distribution::StudentT { df } => {
+                cfg.prior = PriorKind::StudentT;
+                cfg.df = df;
+            }
+        }
+        if !hp.optimizer.eq_ignore_ascii_case("adam") {
+            bail!("Optim.name `{}` is not supported (only adam)", hp.optimizer);
+        }
+        if !hp.lr_schedule.starts_with("noam") {
+            bail!(
+                "Optim.Schedule.name `{}` is not supported (only noam_learning_rate_decay)",
+                hp.lr_schedule
+            );
+        }
+        // The bookkeeping gaps the Hparams parser does not keep.
+        let v: serde_json::Value = serde_json::from_str(s)?;
+        let root = v.get("hparams").unwrap_or(&v);
+        let train = root.get("Train");
+        let gap = |key: &str| train.and_then(|t| t.get(key)).and_then(|g| g.as_u64());
+        if let Some(g) = gap("scalar_log_gap") {
+            cfg.log_every = g;
+        }
+        if let Some(g) = gap("validation_log_gap") {
+            cfg.val_every = g;
+        }
+        if let Some(g) = gap("checkpoints_gap") {
+            cfg.checkpoint_every = g;
+        }
+        if let Some(g) = gap("plot_gap") {
+            cfg.sample_every = g;
+        }
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        anyhow::ensure!(self.k > 0, "k must be positive");
+        anyhow::ensure!(self.hidden > 0, "hidden must be positive");
+        anyhow::ensure!(self.batch_size > 0, "batch_size must be positive");
+        anyhow::ensure!(self.window > 0, "window must be positive");
+        anyhow::ensure!(
+            (0.0..1.0).contains(&self.pose_dropout),
+            "pose_dropout must be in [0, 1)"
+        );
+        anyhow::ensure!(self.lr > 0.0 && self.lr.is_finite(), "lr must be positive");
+        anyhow::ensure!(self.lr_floor >= 0.0, "lr_floor must not be negative");
+        anyhow::ensure!(self.eps > 0.0, "eps must be positive");
+        anyhow::ensure!(
+            (0.0..1.0).contains(&self.beta1) && (0.0..1.0).contains(&self.beta2),
+            "betas must be in [0, 1)"
+        );
+        if self.prior == PriorKind::StudentT {
+            anyhow::ensure!(
+                self.df > 0.0 && self.df.is_finite(),
+                "df must be positive for the Student-t prior"
+            );
+        }
+        Ok(())
+    }
+
+    /// Conditioning channels for `pose_dim` poses and `control_dim` control features.
+    pub fn cond_dim(&self, pose_dim: usize, control_dim: usize) -> usize {
+        self.seqlen * pose_dim + (self.seqlen + 1 + self.lookahead) * control_dim
+    }
+
+    pub fn cell_type(&self) -> CellType {
+        match self.cell {
+            Cell::Lstm => CellType::Lstm,
+            Cell::Gru => CellType::Gru,
+        }
+    }
+
+    pub fn prior_value(&self) -> Prior {
+        match self.prior {
+            PriorKind::Normal => Prior::Normal,
+            PriorKind::StudentT => Prior::StudentT { df: self.df as f32 },
+        }
+    }
+
+    /// The value clip in effect (None: off, for a negative value or the Student-t prior).
+    pub fn effective_clip_value(&self) -> Option<f64> {
+        (self.prior == PriorKind::Normal && self.clip_value >= 0.0).then_some(self.clip_value)
+    }
+
+    /// The norm clip in effect (None: off, for a negative value or the Student-t prior).
+    pub fn effective_clip_norm(&self) -> Option<f64> {
+        (self.prior == PriorKind::Normal && self.clip_norm >= 0.0).then_some(self.clip_norm)
+    }
+
+    /// True when `other` describes the same model (what a checkpoint can be resumed with).
+    pub fn same_model(&self, other: &TrainConfig) -> bool {
+        self.k == other.k
+            && self.hidden == other.hidden
+            && self.cell == other.cell
+            && self.prior == other.prior
+            && (self.prior == PriorKind::Normal || self.df == other.df)
+            && self.seqlen == other.seqlen
+            && self.lookahead == other.lookahead
+    }
+}

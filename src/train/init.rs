@@ -1,0 +1,85 @@
+//! Random initial parameters (all randomness from the run's [`Pcg32`]), in the exchange
+//! format; the burn model is built from them with `TrainFlow::from_params`.
+//!
+//! As in the reference: ActNorm bias 0 / logs 0 (replaced by the data-dependent init on the
+//! first batch), the 1x1 map from the LU decomposition (partial pivoting) of the Q of a
+//! random normal matrix, the RNN weights and biases U(-1/sqrt(H), 1/sqrt(H)) (PyTorch's
+//! LSTM/GRU default) and the final linear layer zero.
+
+use stylegestures_runtime::rng::Pcg32;
+
+use super::config::TrainConfig;
+use super::linalg::{lu_pivot, qr_q};
+use crate::flow_params::{FlowParams, RnnParams, StepParams};
+
+pub fn init_params(
+    cfg: &TrainConfig,
+    pose_dim: usize,
+    control_dim: usize,
+    rng: &mut Pcg32,
+) -> FlowParams {
+    let d = pose_dim;
+    let h = cfg.hidden;
+    let cell = cfg.cell_type();
+    let gates = cell.gates();
+    let cond = cfg.cond_dim(pose_dim, control_dim);
+    let z1 = d / 2;
+    let z2 = d - z1;
+    let bound = 1.0 / (h as f32).sqrt();
+    let mut spare = None;
+    let uni = |rng: &mut Pcg32, n: usize| -> Vec<f32> {
+        (0..n)
+            .map(|_| (2.0 * rng.uniform() - 1.0) * bound)
+            .collect()
+    };
+    let mut steps = Vec::with_capacity(cfg.k);
+    for _ in 0..cfg.k {
+        let a: Vec<f64> = (0..d * d).map(|_| rng.normal(&mut spare) as f64).collect();
+        let q = qr_q(&a, d);
+        let (perm, l, u) = lu_pivot(&q, d);
+        let diag: Vec<f64> = (0..d).map(|i| u[i * d + i]).collect();
+        let mut uu = u.clone();
+        for i in 0..d {
+            uu[i * d + i] = 0.0;
+        }
+        let mut ll = l.clone();
+        for i in 0..d {
+            ll[i * d + i] = 0.0;
+        }
+        let mut layers = Vec::new();
+        for layer in 0..2 {
+            let d_in = if layer == 0 { z1 + cond } else { h };
+            layers.push(RnnParams {
+                w_ih: uni(rng, gates * h * d_in),
+                w_hh: uni(rng, gates * h * h),
+                b_ih: uni(rng, gates * h),
+                b_hh: uni(rng, gates * h),
+            });
+        }
+        steps.push(StepParams {
+            actnorm_bias: vec![0.0; d],
+            actnorm_logs: vec![0.0; d],
+            perm,
+            sign_s: diag
+                .iter()
+                .map(|&v| if v < 0.0 { -1.0 } else { 1.0 })
+                .collect(),
+            log_s: diag.iter().map(|&v| v.abs().ln() as f32).collect(),
+            l: ll.iter().map(|&v| v as f32).collect(),
+            u: uu.iter().map(|&v| v as f32).collect(),
+            layers,
+            out_w: vec![0.0; 2 * z2 * h],
+            out_b: vec![0.0; 2 * z2],
+        });
+    }
+    FlowParams {
+        pose_dim,
+        control_dim,
+        seqlen: cfg.seqlen,
+        lookahead: cfg.lookahead,
+        hidden: h,
+        cell,
+        prior: cfg.prior_value(),
+        steps,
+    }
+}

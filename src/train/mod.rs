@@ -1,0 +1,23 @@
+//! Training of the MoGlow flow with burn (CPU `flex` backend).
+//!
+//! * [`model`]: the flow as burn modules ([`TrainFlow`]), conversions to and from
+//!   [`FlowParams`](crate::flow_params::FlowParams).
+//! * [`init`]: random initial parameters; [`linalg`]: the QR / LU it needs.
+//! * [`optim`]: Adam, the Noam schedule, gradient clipping.
+//! * [`config`]: [`TrainConfig`] (TOML or the StyleGestures hparams JSON).
+//! * [`data`]: [`BatchSource`], the loop's data interface.
+//! * [`checkpoint`]: the checkpoint file; [`run`]: the loop, evaluation and benchmark.
+
+pub mod checkpoint;
+pub mod config;
+pub mod data;
+pub mod init;
+pub mod linalg;
+pub mod model;
+pub mod optim;
+pub mod run;
+
+pub use config::{Cell, PriorKind, TrainConfig};
+pub use data::{BatchSource, RandomSource, TrainBatch};
+pub use model::TrainFlow;
+pub use run::{bench_train_steps, load_run_params, nll_of_params, train, TrainSummary};

@@ -1,0 +1,381 @@
+//! The training loop, run folders, likelihood evaluation and the throughput benchmark.
+
+use std::io::Write;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{bail, ensure, Context, Result};
+use burn::module::Module;
+use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::tensor::Device;
+use serde_json::json;
+use stylegestures_runtime::rng::Pcg32;
+
+use super::checkpoint::{load_optimizer, optimizer_bytes, Checkpoint, CHECKPOINT_FILE};
+use super::config::TrainConfig;
+use super::data::{apply_pose_dropout, BatchSource, RandomSource, TrainBatch};
+use super::init::init_params;
+use super::model::{read, TrainFlow};
+use super::optim::{adam, clip_gradients, noam_lr};
+use crate::flow_params::FlowParams;
+
+/// File name of the JSON-lines log inside a run folder.
+pub const LOG_FILE: &str = "log.jsonl";
+
+/// What a call of [`train`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainSummary {
+    /// Step the run started from (0, or the checkpoint's step when resumed).
+    pub start_step: u64,
+    /// Steps completed in total (= `cfg.steps` on success).
+    pub final_step: u64,
+    /// `(step, loss)` for every step run in this call (step counted from 1).
+    pub losses: Vec<(u64, f64)>,
+    /// `(step, validation nll)` for every validation in this call.
+    pub validations: Vec<(u64, f64)>,
+    /// Mean training steps per second in this call.
+    pub steps_per_s: f64,
+}
+
+/// The CPU device used for training (burn's `flex` backend).
+pub fn device() -> Device {
+    Device::flex()
+}
+
+fn checkpoint_path(run_dir: &Path) -> std::path::PathBuf {
+    run_dir.join(CHECKPOINT_FILE)
+}
+
+/// Builds the autodiff model and sets the ActNorm flags.
+fn model_from(params: &FlowParams, flags: &[bool], dev: &Device) -> TrainFlow {
+    let mut m = TrainFlow::from_params(params, dev);
+    m.set_initialised(flags);
+    m
+}
+
+fn batch_tensors(
+    model: &TrainFlow,
+    b: &TrainBatch,
+    dev: &Device,
+) -> Result<(burn::tensor::Tensor<3>, burn::tensor::Tensor<3>)> {
+    b.check()?;
+    ensure!(
+        b.pose_dim == model.pose_dim && b.cond_dim == model.cond_dim(),
+        "batch has pose/cond dims {}/{}, the model {}/{}",
+        b.pose_dim,
+        b.cond_dim,
+        model.pose_dim,
+        model.cond_dim()
+    );
+    Ok(model.inputs(&b.x, &b.cond, b.batch, b.frames, dev))
+}
+
+/// Mean NLL (bits per frame) over `batches`, on the non-autodiff copy of the model.
+fn validate(model: &TrainFlow, batches: &[TrainBatch], dev: &Device) -> Result<f64> {
+    let valid = model.valid();
+    let mut sum = 0.0;
+    let mut n = 0usize;
+    for b in batches {
+        let (x, c) = batch_tensors(&valid, b, dev)?;
+        let nll = read(valid.nll(x, c));
+        sum += nll.iter().map(|&v| v as f64).sum::<f64>();
+        n += nll.len();
+    }
+    ensure!(n > 0, "no validation data");
+    Ok(sum / n as f64)
+}
+
+struct Log {
+    file: std::fs::File,
+}
+
+impl Log {
+    /// Opens RUN/log.jsonl; on resume keeps only the entries up to `keep_until` (the lines a
+    /// killed run wrote after its last checkpoint are dropped, so the log stays consistent).
+    fn open(run_dir: &Path, keep_until: Option<u64>) -> Result<Log> {
+        let path = run_dir.join(LOG_FILE);
+        let kept = match keep_until {
+            Some(limit) if path.exists() => {
+                let text = std::fs::read_to_string(&path)?;
+                let mut kept = String::new();
+                for line in text.lines() {
+                    let v: serde_json::Value = match serde_json::from_str(line) {
+                        Ok(v) => v,
+                        Err(_) => continue,
+                    };
+                    if v.get("step")
+                        .and_then(|s| s.as_u64())
+                        .is_some_and(|s| s <= limit)
+                    {
+                        kept.push_str(line);
+                        kept.push('\n');
+                    }
+                }
+                kept
+            }
+            _ => String::new(),
+        };
+        crate::fsutil::write_atomic(&path, kept.as_bytes())?;
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .with_context(|| format!("{}: cannot open", path.display()))?;
+        Ok(Log { file })
+    }
+
+    fn write(&mut self, v: serde_json::Value) -> Result<()> {
+        writeln!(self.file, "{v}")?;
+        Ok(())
+    }
+}
+
+/// Trains a flow on `source` in `run_dir`.
+///
+/// * A fresh run refuses to start when `run_dir` already holds a checkpoint, unless
+///   `cfg.overwrite` is set (then the checkpoint and log are replaced).
+/// * `resume: true` continues from `run_dir`'s checkpoint exactly (model, ActNorm flags,
+///   Adam state, step, generator): the losses are those of an uninterrupted run. The model
+///   part of `cfg` must match the checkpoint's; the rest (steps, intervals) is taken from
+///   `cfg`. Without a checkpoint, `resume` starts a fresh run.
+/// * Per step: a batch from `source` (pose dropout applied here), the RNN state from zero,
+///   forward, mean NLL, backward, clipping, Adam with the Noam rate. The ActNorm layers are
+///   initialised from the first batch before step 1.
+/// * `on_sample(params, step)` is called every `cfg.sample_every` steps; an error from it
+///   aborts the run (after the last checkpoint; nothing else is written).
+pub fn train(
+    source: &dyn BatchSource,
+    cfg: &TrainConfig,
+    run_dir: &Path,
+    resume: bool,
+    on_sample: &mut dyn FnMut(&FlowParams, u64) -> Result<()>,
+) -> Result<TrainSummary> {
+    cfg.validate()?;
+    std::fs::create_dir_all(run_dir)
+        .with_context(|| format!("{}: cannot create the run folder", run_dir.display()))?;
+    let ckpt_path = checkpoint_path(run_dir);
+    let have_ckpt = ckpt_path.exists();
+    if have_ckpt && !resume && !cfg.overwrite {
+        bail!(
+            "{} already holds a training checkpoint ({}); resume it, or set `overwrite = true` \
+             in the config to start afresh and replace it",
+            run_dir.display(),
+            ckpt_path.display()
+        );
+    }
+    let dev = device().autodiff();
+    let pose_dim = source.pose_dim();
+    let control_dim = source.control_dim();
+
+    let (mut model, mut optim, mut step, mut rng) = if resume && have_ckpt {
+        let ck = Checkpoint::load(&ckpt_path)?;
+        ensure!(
+            ck.config.same_model(cfg),
+            "the config describes another model than the checkpoint in {} (k, hidden, cell, \
+             prior, df, seqlen, lookahead must match)",
+            run_dir.display()
+        );
+        ensure!(
+            ck.params.pose_dim == pose_dim && ck.params.control_dim == control_dim,
+            "the data have pose/control dims {pose_dim}/{control_dim}, the checkpoint {}/{}",
+            ck.params.pose_dim,
+            ck.params.control_dim
+        );
+        let model = model_from(&ck.params, &ck.initialised, &dev);
+        let optim = load_optimizer(adam(cfg), &ck.optimizer)?;
+        (model, optim, ck.step, Pcg32::from_state(ck.rng.0, ck.rng.1))
+    } else {
+        let mut rng = Pcg32::new(cfg.seed);
+        let params = init_params(cfg, pose_dim, control_dim, &mut rng);
+        let model = model_from(&params, &vec![false; cfg.k], &dev);
+        (model, adam(cfg), 0u64, rng)
+    };
+    let start_step = step;
+    let mut log = Log::open(run_dir, (resume && have_ckpt).then_some(step))?;
+    if step == 0 {
+        log.write(json!({"step": 0, "event": "start", "config": cfg}))?;
+    } else {
+        log.write(json!({"step": step, "event": "resume"}))?;
+    }
+
+    let val_batches = if cfg.val_every > 0 {
+        source.validation_batches(cfg.batch_size)
+    } else {
+        Vec::new()
+    };
+    let clip_value = cfg.effective_clip_value();
+    let clip_norm = cfg.effective_clip_norm();
+
+    let bar = if cfg.progress {
+        let b = indicatif::ProgressBar::new(cfg.steps);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} {msg} [{elapsed_precise} < {eta_precise}]",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b.set_position(step);
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+
+    let save = |model: &TrainFlow, optim: &ModuleOptimizer, step: u64, rng: &Pcg32| -> Result<()> {
+        Checkpoint {
+            step,
+            rng: rng.to_state(),
+            config: cfg.clone(),
+            params: model.to_params(),
+            initialised: model.initialised_flags(),
+            optimizer: optimizer_bytes(optim)?,
+        }
+        .save(&ckpt_path)
+    };
+
+    let mut losses = Vec::new();
+    let mut validations = Vec::new();
+    let t0 = Instant::now();
+    let mut window_t = Instant::now();
+    let mut window_steps = 0u64;
+    let mut last_rate = 0.0;
+    while step < cfg.steps {
+        let mut batch = source.train_batch(&mut rng, cfg.batch_size);
+        apply_pose_dropout(&mut batch, cfg.seqlen, cfg.pose_dropout, &mut rng);
+        let (x, c) = batch_tensors(&model, &batch, &dev)?;
+        if !model.initialised() {
+            model.data_init(x.clone(), c.clone());
+            log.write(json!({"step": step, "event": "actnorm_init"}))?;
+        }
+        let lr = noam_lr(cfg.lr, cfg.warmup, cfg.lr_floor, step);
+        let loss_t = model.loss(x, c);
+        let loss = read(loss_t.clone())[0] as f64;
+        let mut grads = GradientsParams::from_grads(loss_t.backward(), &model);
+        let gnorm = clip_gradients(&model, &mut grads, clip_value, clip_norm);
+        model = optim.step(lr, model, grads);
+        step += 1;
+        window_steps += 1;
+        losses.push((step, loss));
+        if !loss.is_finite() {
+            log.write(json!({"step": step, "loss": loss, "event": "non_finite_loss"}))?;
+        }
+
+        let el = window_t.elapsed().as_secs_f64();
+        if el >= 2.0 || step == cfg.steps {
+            last_rate = window_steps as f64 / el.max(1e-9);
+            window_t = Instant::now();
+            window_steps = 0;
+        }
+        bar.set_position(step);
+        bar.set_message(format!("loss {loss:.3} lr {lr:.2e} {last_rate:.2} steps/s"));
+        if cfg.log_every > 0 && (step % cfg.log_every == 0 || step == 1) {
+            let rate = (step - start_step) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+            log.write(
+                json!({"step": step, "loss": loss, "lr": lr, "grad_norm": gnorm,
+                             "steps_per_s": rate}),
+            )?;
+        }
+        if cfg.val_every > 0 && step % cfg.val_every == 0 && !val_batches.is_empty() {
+            let v = validate(&model, &val_batches, &dev)?;
+            validations.push((step, v));
+            log.write(json!({"step": step, "val_nll": v}))?;
+            bar.println(format!("step {step}: validation nll {v:.4}"));
+        }
+        if cfg.checkpoint_every > 0 && step % cfg.checkpoint_every == 0 {
+            save(&model, &optim, step, &rng)?;
+            log.write(json!({"step": step, "event": "checkpoint"}))?;
+        }
+        if cfg.sample_every > 0 && step % cfg.sample_every == 0 {
+            on_sample(&model.to_params(), step)?;
+        }
+    }
+    if start_step < step && (cfg.checkpoint_every == 0 || step % cfg.checkpoint_every != 0) {
+        save(&model, &optim, step, &rng)?;
+        log.write(json!({"step": step, "event": "checkpoint"}))?;
+    }
+    bar.finish_and_clear();
+    let run = (step - start_step) as f64;
+    Ok(TrainSummary {
+        start_step,
+        final_step: step,
+        losses,
+        validations,
+        steps_per_s: run / t0.elapsed().as_secs_f64().max(1e-9),
+    })
+}
+
+/// The parameters and config of a run folder's latest checkpoint (for export).
+pub fn load_run_params(run_dir: &Path) -> Result<(FlowParams, TrainConfig)> {
+    let path = if run_dir.is_file() {
+        run_dir.to_path_buf()
+    } else {
+        checkpoint_path(run_dir)
+    };
+    ensure!(
+        path.exists(),
+        "{} holds no training checkpoint",
+        run_dir.display()
+    );
+    let ck = Checkpoint::load(&path)?;
+    Ok((ck.params, ck.config))
+}
+
+/// NLL (bits per frame) per sequence of `x` `[b, D, t]` given `cond` `[b, cond, t]`.
+pub fn nll_of_params(params: &FlowParams, x: &[f32], cond: &[f32], b: usize, t: usize) -> Vec<f64> {
+    let dev = device();
+    let model = TrainFlow::from_params(params, &dev);
+    let (x, c) = model.inputs(x, cond, b, t, &dev);
+    read(model.nll(x, c))
+        .into_iter()
+        .map(|v| v as f64)
+        .collect()
+}
+
+/// Seconds per training step (forward, backward, clipping, Adam) on random data with the
+/// model of `cfg` (pose 45, control 27), after one warm-up step.
+pub fn bench_train_steps(
+    cfg: &TrainConfig,
+    batch: usize,
+    frames: usize,
+    steps: usize,
+) -> Result<Vec<f64>> {
+    let (pose_dim, control_dim) = (45, 27);
+    let src = RandomSource {
+        pose_dim,
+        control_dim,
+        cond_dim: cfg.cond_dim(pose_dim, control_dim),
+        frames,
+    };
+    let dev = device().autodiff();
+    let mut rng = Pcg32::new(cfg.seed);
+    let params = init_params(cfg, pose_dim, control_dim, &mut rng);
+    let mut model = model_from(&params, &vec![false; cfg.k], &dev);
+    let mut optim = adam(cfg);
+    let mut times = Vec::with_capacity(steps);
+    for i in 0..=steps {
+        let b = src.batch(&mut rng, batch);
+        let t0 = Instant::now();
+        let (x, c) = batch_tensors(&model, &b, &dev)?;
+        if !model.initialised() {
+            model.data_init(x.clone(), c.clone());
+        }
+        let loss = model.loss(x, c);
+        let _ = read(loss.clone());
+        let mut grads = GradientsParams::from_grads(loss.backward(), &model);
+        clip_gradients(
+            &model,
+            &mut grads,
+            cfg.effective_clip_value(),
+            cfg.effective_clip_norm(),
+        );
+        model = optim.step(
+            noam_lr(cfg.lr, cfg.warmup, cfg.lr_floor, i as u64),
+            model,
+            grads,
+        );
+        // Force the update to finish before the clock stops.
+        let _ = read(model.steps[0].actnorm.bias.val());
+        if i > 0 {
+            times.push(t0.elapsed().as_secs_f64());
+        }
+    }
+    Ok(times)
+}

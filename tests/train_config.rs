@@ -1,0 +1,95 @@
+//! Training config (TOML / hparams JSON), the Noam schedule and the checkpoint file.
+#![cfg(feature = "train")]
+
+use std::path::PathBuf;
+
+use stylegestures::train::{optim::noam_lr, Cell, PriorKind, TrainConfig};
+
+fn dir(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/stylegestures")
+        .join(name)
+}
+
+#[test]
+fn defaults_are_the_genea_entry() {
+    let c = TrainConfig::default();
+    assert_eq!(
+        (c.k, c.hidden, c.cell, c.prior),
+        (16, 512, Cell::Lstm, PriorKind::Normal)
+    );
+    assert_eq!((c.batch_size, c.steps, c.warmup), (80, 80_000, 3000));
+    assert_eq!(
+        (c.lr, c.lr_floor, c.clip_value, c.clip_norm),
+        (1.5e-3, 1.5e-4, 5.0, 100.0)
+    );
+    assert_eq!(
+        (c.seqlen, c.lookahead, c.pose_dropout, c.df),
+        (5, 20, 0.4, 50.0)
+    );
+    assert_eq!(c.cond_dim(45, 27), 927);
+    assert_eq!(c.effective_clip_value(), Some(5.0));
+}
+
+#[test]
+fn toml_round_trip_and_partial_files() {
+    let c = TrainConfig {
+        k: 4,
+        hidden: 64,
+        cell: Cell::Gru,
+        seed: 3,
+        ..Default::default()
+    };
+    let s = c.to_toml_string();
+    assert_eq!(TrainConfig::from_toml_str(&s).unwrap(), c);
+    let p = TrainConfig::from_toml_str("k = 2\nprior = \"studentt\"\ndf = 7.0\n").unwrap();
+    assert_eq!(
+        (p.k, p.prior, p.df, p.hidden),
+        (2, PriorKind::StudentT, 7.0, 512)
+    );
+    assert_eq!(p.effective_clip_value(), None);
+    assert_eq!(p.effective_clip_norm(), None);
+    let e = TrainConfig::from_toml_str("hiden = 3\n").unwrap_err();
+    assert!(format!("{e:#}").contains("hiden"), "{e:#}");
+    let tmp = tempfile::tempdir().unwrap();
+    let f = tmp.path().join("t.toml");
+    std::fs::write(&f, "k = 3\nclip_norm = -1.0\n").unwrap();
+    let c = TrainConfig::from_file(&f).unwrap();
+    assert_eq!(
+        (c.k, c.effective_clip_norm(), c.effective_clip_value()),
+        (3, None, Some(5.0))
+    );
+}
+
+#[test]
+fn hparams_json() {
+    let c = TrainConfig::from_file(&dir("small_lstm_studentT").join("config.json")).unwrap();
+    assert_eq!(
+        (c.k, c.hidden, c.cell, c.prior, c.df),
+        (4, 64, Cell::Lstm, PriorKind::StudentT, 50.0)
+    );
+    assert_eq!(
+        (c.batch_size, c.steps, c.warmup, c.lr, c.lr_floor),
+        (80, 80_000, 3000, 1.5e-3, 1.5e-4)
+    );
+    assert_eq!((c.seqlen, c.lookahead, c.pose_dropout), (5, 20, 0.4));
+    assert_eq!(
+        (c.log_every, c.val_every, c.checkpoint_every, c.sample_every),
+        (50, 500, 40_000, 40_000)
+    );
+    assert_eq!(c.effective_clip_value(), None);
+    let g = TrainConfig::from_file(&dir("small_gru").join("config.json")).unwrap();
+    assert_eq!((g.cell, g.prior), (Cell::Gru, PriorKind::Normal));
+}
+
+#[test]
+fn noam_schedule() {
+    let (peak, w, floor) = (1.5e-3, 3000, 1.5e-4);
+    // Linear warm-up to the peak at step w.
+    assert!((noam_lr(peak, w, floor, 0) - peak / 3000.0).abs() < 1e-15);
+    assert!((noam_lr(peak, w, floor, 2999) - peak).abs() < 1e-12);
+    // Then s^-0.5 decay, floored.
+    let s = 12_000.0f64;
+    assert!((noam_lr(peak, w, floor, 11_999) - peak * (3000.0 / s).sqrt()).abs() < 1e-12);
+    assert_eq!(noam_lr(peak, w, floor, 500_000), floor);
+}

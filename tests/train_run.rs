@@ -1,0 +1,214 @@
+//! The training loop: exact resume, refusal to clobber a run, the checkpoint round trip and
+//! a learning sanity check.
+#![cfg(feature = "train")]
+
+use std::path::Path;
+
+use stylegestures::train::{
+    load_run_params, train, BatchSource, RandomSource, TrainBatch, TrainConfig,
+};
+use stylegestures_runtime::rng::Pcg32;
+
+fn tiny_cfg() -> TrainConfig {
+    TrainConfig {
+        k: 2,
+        hidden: 16,
+        seqlen: 2,
+        lookahead: 2,
+        batch_size: 4,
+        window: 10,
+        steps: 12,
+        lr: 1e-2,
+        warmup: 5,
+        lr_floor: 1e-3,
+        checkpoint_every: 6,
+        val_every: 4,
+        log_every: 1,
+        sample_every: 0,
+        progress: false,
+        seed: 11,
+        ..TrainConfig::default()
+    }
+}
+
+fn source(cfg: &TrainConfig) -> RandomSource {
+    RandomSource {
+        pose_dim: 6,
+        control_dim: 3,
+        cond_dim: cfg.cond_dim(6, 3),
+        frames: cfg.window,
+    }
+}
+
+fn logged_losses(dir: &Path) -> Vec<(u64, f64)> {
+    let text = std::fs::read_to_string(dir.join("log.jsonl")).unwrap();
+    text.lines()
+        .filter_map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            Some((v.get("step")?.as_u64()?, v.get("loss")?.as_f64()?))
+        })
+        .collect()
+}
+
+#[test]
+fn resume_is_exact() {
+    let cfg = tiny_cfg();
+    let src = source(&cfg);
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+
+    let full = train(&src, &cfg, &a, false, &mut |_, _| Ok(())).unwrap();
+    assert_eq!(full.final_step, 12);
+    assert_eq!(full.losses.len(), 12);
+    assert_eq!(full.validations.len(), 3);
+
+    // Same run, killed at step 8 (after the step-6 checkpoint) by the sample callback.
+    let mut killing = cfg.clone();
+    killing.sample_every = 8;
+    let err = train(&src, &killing, &b, false, &mut |_, step| {
+        anyhow::bail!("killed at {step}")
+    })
+    .unwrap_err();
+    assert!(format!("{err:#}").contains("killed at 8"));
+    let resumed = train(&src, &cfg, &b, true, &mut |_, _| Ok(())).unwrap();
+    assert_eq!(resumed.start_step, 6);
+    assert_eq!(resumed.final_step, 12);
+    assert_eq!(
+        resumed.losses,
+        full.losses[6..].to_vec(),
+        "resumed losses differ"
+    );
+    assert_eq!(resumed.validations, full.validations[1..].to_vec());
+    // The log of the resumed run has every step once, with the uninterrupted run's losses.
+    assert_eq!(logged_losses(&b), logged_losses(&a));
+    // (serde_json's default float parsing is not bit-exact in the last digit.)
+    let logged = logged_losses(&a);
+    assert_eq!(logged.len(), full.losses.len());
+    for (l, f) in logged.iter().zip(&full.losses) {
+        assert!(l.0 == f.0 && (l.1 - f.1).abs() <= 1e-12 * f.1.abs(), "{l:?} vs {f:?}");
+    }
+
+    // Same final parameters.
+    let (pa, ca) = load_run_params(&a).unwrap();
+    let (pb, _) = load_run_params(&b).unwrap();
+    assert!(pa == pb, "final parameters differ");
+    assert_eq!(ca, cfg);
+    println!("losses: {:?}", full.losses);
+}
+
+#[test]
+fn refuses_to_clobber_a_run() {
+    let mut cfg = tiny_cfg();
+    cfg.steps = 2;
+    cfg.val_every = 0;
+    let src = source(&cfg);
+    let tmp = tempfile::tempdir().unwrap();
+    train(&src, &cfg, tmp.path(), false, &mut |_, _| Ok(())).unwrap();
+    let err = train(&src, &cfg, tmp.path(), false, &mut |_, _| Ok(())).unwrap_err();
+    assert!(
+        format!("{err:#}").contains("already holds a training checkpoint"),
+        "{err:#}"
+    );
+    // Resuming a finished run does nothing; overwrite starts afresh.
+    let r = train(&src, &cfg, tmp.path(), true, &mut |_, _| Ok(())).unwrap();
+    assert!(r.losses.is_empty());
+    cfg.overwrite = true;
+    let r = train(&src, &cfg, tmp.path(), false, &mut |_, _| Ok(())).unwrap();
+    assert_eq!(r.losses.len(), 2);
+    // A different model is refused on resume.
+    cfg.hidden = 8;
+    cfg.steps = 4;
+    let err = train(&src, &cfg, tmp.path(), true, &mut |_, _| Ok(())).unwrap_err();
+    assert!(format!("{err:#}").contains("another model"), "{err:#}");
+}
+
+/// Poses that are a fixed linear function of the current control frame plus a little noise.
+struct Learnable {
+    cfg: TrainConfig,
+}
+
+impl Learnable {
+    fn make(&self, rng: &mut Pcg32, batch: usize) -> TrainBatch {
+        let (d, c, t) = (6usize, 3usize, self.cfg.window);
+        let cond_dim = self.cfg.cond_dim(d, c);
+        let mut spare = None;
+        let mut cond: Vec<f32> = (0..batch * cond_dim * t)
+            .map(|_| rng.normal(&mut spare))
+            .collect();
+        let mut x = vec![0f32; batch * d * t];
+        // The current frame's control is window slot `seqlen`.
+        let cur = self.cfg.seqlen * d + self.cfg.seqlen * c;
+        for bi in 0..batch {
+            for f in 0..t {
+                for ch in 0..d {
+                    let ctl = cond[(bi * cond_dim + cur + ch % c) * t + f];
+                    x[(bi * d + ch) * t + f] =
+                        (1.0 + ch as f32) * ctl + 0.05 * rng.normal(&mut spare) + ch as f32;
+                }
+            }
+        }
+        // No past poses in this toy problem.
+        for bi in 0..batch {
+            for ch in 0..self.cfg.seqlen * d {
+                for f in 0..t {
+                    cond[(bi * cond_dim + ch) * t + f] = 0.0;
+                }
+            }
+        }
+        TrainBatch {
+            batch,
+            frames: t,
+            pose_dim: d,
+            cond_dim,
+            x,
+            cond,
+        }
+    }
+}
+
+impl BatchSource for Learnable {
+    fn pose_dim(&self) -> usize {
+        6
+    }
+    fn control_dim(&self) -> usize {
+        3
+    }
+    fn train_batch(&self, rng: &mut Pcg32, batch: usize) -> TrainBatch {
+        self.make(rng, batch)
+    }
+    fn validation_batches(&self, batch: usize) -> Vec<TrainBatch> {
+        vec![self.make(&mut Pcg32::new(99), batch)]
+    }
+}
+
+#[test]
+fn loss_drops_on_learnable_data() {
+    let cfg = TrainConfig {
+        k: 3,
+        hidden: 16,
+        steps: 150,
+        batch_size: 8,
+        window: 12,
+        lr: 1e-2,
+        warmup: 20,
+        lr_floor: 1e-3,
+        checkpoint_every: 0,
+        val_every: 150,
+        pose_dropout: 0.0,
+        ..tiny_cfg()
+    };
+    let src = Learnable { cfg: cfg.clone() };
+    let tmp = tempfile::tempdir().unwrap();
+    let s = train(&src, &cfg, tmp.path(), false, &mut |_, _| Ok(())).unwrap();
+    let first: f64 = s.losses[..5].iter().map(|l| l.1).sum::<f64>() / 5.0;
+    let last: f64 = s.losses[s.losses.len() - 5..]
+        .iter()
+        .map(|l| l.1)
+        .sum::<f64>()
+        / 5.0;
+    println!(
+        "loss first 5 steps {first:.3}, last 5 {last:.3}, validation {:?}, {:.1} steps/s",
+        s.validations, s.steps_per_s
+    );
+    assert!(last < first - 5.0, "loss did not drop: {first} -> {last}");
+}
