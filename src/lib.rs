@@ -22,3 +22,5 @@ pub mod synthesis;
 pub mod torch_flow;
 #[cfg(feature = "train")]
 pub mod train;
+#[cfg(feature = "train")]
+pub mod training;

@@ -109,12 +109,44 @@ enum Command {
     },
     /// Likelihood (bits per frame, per sequence) of poses X (B x D x T .npy) given COND (B x cond x T).
     Nll {
+        /// A weight blob, or a training run folder / checkpoint file.
         #[arg(long)]
         model: PathBuf,
         #[arg(long)]
         x: PathBuf,
         #[arg(long)]
         cond: PathBuf,
+    },
+    /// Train a model on a BVH + WAV dataset (DIR/bvh/NAME.bvh with DIR/audio/NAME.wav).
+    #[cfg(feature = "train")]
+    Train {
+        #[arg(long)]
+        data: PathBuf,
+        /// Run folder: config, log.jsonl, checkpoint, samples/.
+        #[arg(long)]
+        out: PathBuf,
+        /// TOML config (defaults: the GENEA entry, K 16, H 512, batch 80, 80k steps), or a
+        /// StyleGestures hparams JSON.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Continue from the run's latest checkpoint, exactly as if never interrupted.
+        #[arg(long)]
+        resume: bool,
+        /// Override the config's number of steps.
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Ablation: replace the speech features by zeros.
+        #[arg(long)]
+        zero_control: bool,
+    },
+    /// Export a training run's latest checkpoint as a weight blob.
+    #[cfg(feature = "train")]
+    Export {
+        run: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[arg(long, value_enum, default_value_t = Quant::Int8)]
+        quant: Quant,
     },
     /// Write a synthetic speaker's speech WAVs and matching gesture BVHs (a training test bed).
     MakeDemoData {
@@ -144,6 +176,18 @@ enum Command {
         warmup: usize,
         #[arg(long)]
         json: bool,
+        /// Benchmark training steps instead (K 4, H 64, batch 80, 95 frames unless --config).
+        #[cfg(feature = "train")]
+        #[arg(long)]
+        train: bool,
+        /// Config of the training benchmark (TOML or hparams JSON).
+        #[cfg(feature = "train")]
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Training steps to time (after one warm-up step).
+        #[cfg(feature = "train")]
+        #[arg(long, default_value_t = 5)]
+        train_steps: usize,
     },
 }
 
@@ -242,8 +286,6 @@ fn run(cli: Cli) -> Result<()> {
             eprintln!("wrote {} ({} bytes)", output.display(), blob.len());
         }
         Command::Nll { model, x, cond } => {
-            let bytes = synthesis::load_model_bytes(Some(&model))?;
-            let m = synthesis::model(&bytes)?;
             let xa = npyio::read_npy(&x)?;
             let ca = npyio::read_npy(&cond)?;
             let (b, t) = match (xa.shape.as_slice(), ca.shape.as_slice()) {
@@ -254,10 +296,50 @@ fn run(cli: Cli) -> Result<()> {
                     ca.shape
                 ),
             };
-            let nll = stylegestures::likelihood::nll(&m, &xa.data, &ca.data, b, t)?;
+            let nll = nll_of(&model, &xa.data, &ca.data, b, t)?;
             println!("{}", serde_json::json!({ "nll": nll }));
         }
-        Command::MakeDemoData { dir, files, seconds, seed, sample_rate, procedural } => {
+        #[cfg(feature = "train")]
+        Command::Train {
+            data,
+            out,
+            config,
+            resume,
+            steps,
+            zero_control,
+        } => {
+            let cfg = match &config {
+                Some(p) => stylegestures::train::TrainConfig::from_file(p)?,
+                None => stylegestures::train::TrainConfig::default(),
+            };
+            let opts = stylegestures::training::TrainOptions {
+                resume,
+                zero_control,
+                steps,
+            };
+            let s = stylegestures::training::run_training(&data, &out, &cfg, &opts)?;
+            eprintln!(
+                "trained steps {}..{} ({:.2} steps/s); run in {}",
+                s.start_step,
+                s.final_step,
+                s.steps_per_s,
+                out.display()
+            );
+        }
+        #[cfg(feature = "train")]
+        Command::Export { run, output, quant } => {
+            let blob = stylegestures::training::export_run(&run, quant)?;
+            fsutil::write_atomic(&output, &blob)?;
+            eprintln!("wrote {} ({} bytes)", output.display(), blob.len());
+        }
+        Command::MakeDemoData {
+            dir,
+            files,
+            seconds,
+            seed,
+            sample_rate,
+            procedural,
+        } => {
             let opts = stylegestures::demo::DemoOptions {
                 files,
                 seconds_per_file: seconds,
@@ -271,14 +353,26 @@ fn run(cli: Cli) -> Result<()> {
                 r.files,
                 r.total_seconds,
                 dir.display(),
-                r.espeak_version.as_deref().map_or("the procedural fallback (espeak-ng not used)".to_string(), |v| format!("espeak-ng {v}"))
+                r.espeak_version.as_deref().map_or(
+                    "the procedural fallback (espeak-ng not used)".to_string(),
+                    |v| format!("espeak-ng {v}")
+                )
             );
         }
+        #[cfg(feature = "train")]
+        Command::Bench {
+            train: true,
+            config,
+            frames,
+            json,
+            ..
+        } => bench_train(config.as_deref(), frames, json)?,
         Command::Bench {
             model,
             frames,
             warmup,
             json,
+            ..
         } => {
             let bytes = synthesis::load_model_bytes(model.as_deref())?;
             let m = synthesis::model(&bytes)?;
@@ -297,6 +391,54 @@ fn run(cli: Cli) -> Result<()> {
                 println!("weight bytes           {}", r.weights_bytes);
             }
         }
+    }
+    Ok(())
+}
+
+/// nll from a blob, or (with the training stack) from a run folder / checkpoint.
+fn nll_of(
+    model: &std::path::Path,
+    x: &[f32],
+    cond: &[f32],
+    b: usize,
+    t: usize,
+) -> Result<Vec<f64>> {
+    #[cfg(feature = "train")]
+    if model.is_dir() || model.extension().is_some_and(|e| e == "sgtrain") {
+        let (params, _) = stylegestures::train::load_run_params(model)?;
+        return Ok(stylegestures::train::nll_of_params(&params, x, cond, b, t));
+    }
+    let bytes = synthesis::load_model_bytes(Some(model))?;
+    let m = synthesis::model(&bytes)?;
+    stylegestures::likelihood::nll(&m, x, cond, b, t)
+}
+
+/// Seconds per training step on random data, with the original PyTorch figure for scale.
+#[cfg(feature = "train")]
+fn bench_train(config: Option<&std::path::Path>, steps: usize, json: bool) -> Result<()> {
+    let mut cfg = match config {
+        Some(p) => stylegestures::train::TrainConfig::from_file(p)?,
+        None => stylegestures::train::TrainConfig {
+            k: 4,
+            hidden: 64,
+            batch_size: 80,
+            window: 95,
+            ..Default::default()
+        },
+    };
+    cfg.progress = false;
+    let steps = steps.max(1);
+    let mut t = stylegestures::train::bench_train_steps(&cfg, cfg.batch_size, cfg.window, steps)?;
+    t.sort_by(|a, b| a.total_cmp(b));
+    let median = t[t.len() / 2];
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({"train_step_s_median": median, "steps": t.len(), "k": cfg.k, "hidden": cfg.hidden, "batch": cfg.batch_size, "frames": cfg.window, "pytorch_reference_s": [1.07, 1.20]})
+        );
+    } else {
+        println!("training step (K {}, H {}, batch {}, {} frames): median {:.3} s over {} steps ({:.2} steps/s)", cfg.k, cfg.hidden, cfg.batch_size, cfg.window, median, t.len(), 1.0 / median);
+        println!("original PyTorch code, same machine, 1 thread (K 4, H 64, batch 80, 95 frames): 1.07-1.20 s per step");
     }
     Ok(())
 }

@@ -7,7 +7,11 @@ use stylegestures::train::{bench_train_steps, TrainConfig};
 
 #[test]
 fn bench_runs() {
-    let cfg = TrainConfig { k: 2, hidden: 8, ..Default::default() };
+    let cfg = TrainConfig {
+        k: 2,
+        hidden: 8,
+        ..Default::default()
+    };
     let t = bench_train_steps(&cfg, 2, 6, 2).unwrap();
     assert_eq!(t.len(), 2);
     assert!(t.iter().all(|&s| s > 0.0));
@@ -16,7 +20,11 @@ fn bench_runs() {
 #[test]
 #[ignore]
 fn bench_small_k4_h64() {
-    let cfg = TrainConfig { k: 4, hidden: 64, ..Default::default() };
+    let cfg = TrainConfig {
+        k: 4,
+        hidden: 64,
+        ..Default::default()
+    };
     let t = bench_train_steps(&cfg, 80, 95, 5).unwrap();
     let mut s = t.clone();
     s.sort_by(f64::total_cmp);

@@ -85,7 +85,10 @@ fn resume_is_exact() {
     let logged = logged_losses(&a);
     assert_eq!(logged.len(), full.losses.len());
     for (l, f) in logged.iter().zip(&full.losses) {
-        assert!(l.0 == f.0 && (l.1 - f.1).abs() <= 1e-12 * f.1.abs(), "{l:?} vs {f:?}");
+        assert!(
+            l.0 == f.0 && (l.1 - f.1).abs() <= 1e-12 * f.1.abs(),
+            "{l:?} vs {f:?}"
+        );
     }
 
     // Same final parameters.

@@ -384,6 +384,10 @@ pub fn generate(
     let sway_head_z = Sway::new(rng, 0.05, 0.25, 1.0);
     let sway_hips_y = Sway::new(rng, 0.03, 0.1, 1.0);
     let sway_hips_x = Sway::new(rng, 0.03, 0.1, 0.8); // cm
+                                                      // Small drifts on the axes the gestures do not drive, so that no channel is exactly
+                                                      // constant (real motion capture never is, and a flow cannot model a constant feature).
+    let drift: [[Sway; 4]; 2] =
+        core::array::from_fn(|_| core::array::from_fn(|_| Sway::new(rng, 0.05, 0.3, 1.5)));
     let breath_hz = uniform(rng, 0.2, 0.3);
     let breath_ph = uniform(rng, 0.0, 2.0 * PI);
     let mut lean: Vec<f64> = (0..frames).map(|f| act[0][f].max(act[1][f])).collect();
@@ -474,7 +478,10 @@ pub fn generate(
             set_joint(
                 &mut row,
                 shoulder[side],
-                neutral_q(shoulder[side]) * axis_quat(Axis::Z, sgn * 0.4 * breath),
+                neutral_q(shoulder[side])
+                    * axis_quat(Axis::Z, sgn * 0.4 * breath)
+                    * axis_quat(Axis::X, drift[side][0].at(t))
+                    * axis_quat(Axis::Y, drift[side][1].at(t)),
             );
             // Upper arm: flexion about X and abduction about Z in the parent frame, twist about
             // the bone (local X).
@@ -487,7 +494,10 @@ pub fn generate(
             set_joint(
                 &mut row,
                 forearm[side],
-                neutral_q(forearm[side]) * axis_quat(Axis::Y, sgn * p[ELBOW]),
+                neutral_q(forearm[side])
+                    * axis_quat(Axis::Y, sgn * p[ELBOW])
+                    * axis_quat(Axis::X, drift[side][2].at(t))
+                    * axis_quat(Axis::Z, drift[side][3].at(t)),
             );
             set_joint(
                 &mut row,

@@ -11,7 +11,7 @@
 //! [`super::checkpoint`]).
 
 use burn::module::{Module, Param, ParamId};
-use burn::nn::{GateController, Gru, GruConfig, Linear, Lstm, LstmConfig};
+use burn::nn::Linear;
 use burn::tensor::activation::sigmoid;
 use burn::tensor::{Device, Tensor, TensorData};
 use stylegestures_weights::{CellType, Prior};
@@ -168,14 +168,149 @@ impl InvConv {
     }
 }
 
+/// One fused RNN layer (LSTM or GRU, PyTorch's equations and gate order).
+///
+/// The input projection of ALL frames is one matmul (`[B*T, in] x [in, gates*H]`); the
+/// recurrence is one `[B, H] x [H, gates*H]` matmul per frame. Weights are stored
+/// transposed against PyTorch's fused `weight_ih_l0` / `weight_hh_l0`: `w_ih` `[in, gates*H]`,
+/// `w_hh` `[H, gates*H]`, column blocks of H in PyTorch's gate order (i, f, g, o for the
+/// LSTM; r, z, n for the GRU).
+#[derive(Module, Debug)]
+pub struct FusedRnn {
+    pub w_ih: Param<Tensor<2>>,
+    pub w_hh: Param<Tensor<2>>,
+    pub b_ih: Param<Tensor<1>>,
+    pub b_hh: Param<Tensor<1>>,
+    pub hidden: usize,
+    /// 0 = LSTM, 1 = GRU.
+    pub cell_code: usize,
+}
+
+/// The frames of `x` `[B, T, G]` as `[B, G]` tensors, sliced in two levels (blocks of about
+/// sqrt(T) frames, then frames): the backward pass of every slice allocates a zero tensor
+/// of its whole input, so one level would cost O(T^2) per layer, two cost O(T sqrt(T)).
+fn frames(x: Tensor<3>) -> Vec<Tensor<2>> {
+    let [b, t, g] = x.dims();
+    let bs = ((t as f64).sqrt().ceil() as usize).max(1);
+    let mut out = Vec::with_capacity(t);
+    let mut start = 0;
+    while start < t {
+        let len = bs.min(t - start);
+        let blk = if len == t { x.clone() } else { x.clone().narrow(1, start, len) };
+        for j in 0..len {
+            out.push(blk.clone().narrow(1, j, 1).reshape([b, g]));
+        }
+        start += len;
+    }
+    out
+}
+
+impl FusedRnn {
+    fn new(ids: &mut Ids, rnn: &RnnParams, cell: CellType, hidden: usize, dev: &Device) -> FusedRnn {
+        let g = cell.gates() * hidden;
+        let d_in = rnn.w_ih.len() / g;
+        FusedRnn {
+            w_ih: ids.param(tensor2(&transpose(&rnn.w_ih, g, d_in), d_in, g, dev)),
+            w_hh: ids.param(tensor2(&transpose(&rnn.w_hh, g, hidden), hidden, g, dev)),
+            b_ih: ids.param(tensor1(&rnn.b_ih, dev)),
+            b_hh: ids.param(tensor1(&rnn.b_hh, dev)),
+            hidden,
+            cell_code: match cell {
+                CellType::Lstm => 0,
+                CellType::Gru => 1,
+            },
+        }
+    }
+
+    fn to_params(&self) -> RnnParams {
+        let [d_in, g] = self.w_ih.val().dims();
+        RnnParams {
+            w_ih: transpose(&read(self.w_ih.val()), d_in, g),
+            w_hh: transpose(&read(self.w_hh.val()), self.hidden, g),
+            b_ih: read(self.b_ih.val()),
+            b_hh: read(self.b_hh.val()),
+        }
+    }
+
+    /// Runs the layer over the concatenation (along channels) of `parts` (each `[B, T, ·]`)
+    /// from a zero state; returns `[B, T, H]`. The concatenation is never built: each part
+    /// is multiplied by its rows of `w_ih`.
+    pub fn forward(&self, parts: &[Tensor<3>]) -> Tensor<3> {
+        let [b, t, _] = parts[0].dims();
+        let h = self.hidden;
+        let w_ih = self.w_ih.val();
+        let [_, g] = w_ih.dims();
+        let lstm = self.cell_code == 0;
+        // LSTM: both biases go into the projection; GRU: b_hh stays with the hidden part
+        // (n = tanh(W_in x + b_in + r * (W_hn h + b_hn))).
+        let bias = if lstm { self.b_ih.val() + self.b_hh.val() } else { self.b_ih.val() };
+        let mut xp: Option<Tensor<2>> = None;
+        let mut off = 0;
+        for p in parts {
+            let [_, _, w] = p.dims();
+            let wp = if parts.len() == 1 { w_ih.clone() } else { w_ih.clone().narrow(0, off, w) };
+            let y = p.clone().reshape([b * t, w]).matmul(wp);
+            xp = Some(match xp {
+                Some(a) => a + y,
+                None => y,
+            });
+            off += w;
+        }
+        let xp = (xp.expect("no RNN input") + bias.reshape([1, g])).reshape([b, t, g]);
+        let w_hh = self.w_hh.val();
+        let mut outs: Vec<Tensor<2>> = Vec::with_capacity(t);
+        let mut hid: Option<Tensor<2>> = None;
+        if lstm {
+            let mut c: Option<Tensor<2>> = None;
+            for xt in frames(xp) {
+                let gates = match &hid {
+                    Some(hh) => xt + hh.clone().matmul(w_hh.clone()),
+                    None => xt,
+                };
+                let i = sigmoid(gates.clone().narrow(1, 0, h));
+                let gg = gates.clone().narrow(1, 2 * h, h).tanh();
+                let o = sigmoid(gates.clone().narrow(1, 3 * h, h));
+                let nc = match c {
+                    Some(c) => sigmoid(gates.narrow(1, h, h)) * c + i * gg,
+                    None => i * gg,
+                };
+                let nh = o * nc.clone().tanh();
+                c = Some(nc);
+                hid = Some(nh.clone());
+                outs.push(nh);
+            }
+        } else {
+            let b_hh = self.b_hh.val().reshape([1, g]);
+            for xt in frames(xp) {
+                let hp = match &hid {
+                    Some(hh) => hh.clone().matmul(w_hh.clone()) + b_hh.clone(),
+                    None => b_hh.clone().expand([b, g]),
+                };
+                let rz = sigmoid(
+                    xt.clone().narrow(1, 0, 2 * h) + hp.clone().narrow(1, 0, 2 * h),
+                );
+                let r = rz.clone().narrow(1, 0, h);
+                let z = rz.narrow(1, h, h);
+                let n = (xt.narrow(1, 2 * h, h) + r * hp.narrow(1, 2 * h, h)).tanh();
+                // h' = (1 - z) n + z h = n + z (h - n).
+                let nh = match &hid {
+                    Some(hh) => n.clone() + z * (hh.clone() - n),
+                    None => n.clone() - z * n,
+                };
+                hid = Some(nh.clone());
+                outs.push(nh);
+            }
+        }
+        Tensor::stack(outs, 1)
+    }
+}
+
 /// The affine coupling: `h = Linear(RNN([z1, cond]))`, shift = h[0::2],
 /// scale = sigmoid(h[1::2] + 2) + 1e-6, `z2 = (z2 + shift) * scale`.
 #[derive(Module, Debug)]
 pub struct Coupling {
-    /// The RNN layers (LSTM flows; empty for GRU flows).
-    pub lstm: Vec<Lstm>,
-    /// The RNN layers (GRU flows; empty for LSTM flows).
-    pub gru: Vec<Gru>,
+    /// The RNN layers.
+    pub rnn: Vec<FusedRnn>,
     pub out: Linear,
     pub z1: usize,
 }
@@ -195,69 +330,6 @@ fn linear_from(
     }
 }
 
-fn gate_from(
-    ids: &mut Ids,
-    rnn: &RnnParams,
-    g: usize,
-    h: usize,
-    d_in: usize,
-    dev: &Device,
-) -> GateController {
-    GateController {
-        input_transform: linear_from(
-            ids,
-            &rnn.w_ih[g * h * d_in..(g + 1) * h * d_in],
-            &rnn.b_ih[g * h..(g + 1) * h],
-            h,
-            d_in,
-            dev,
-        ),
-        hidden_transform: linear_from(
-            ids,
-            &rnn.w_hh[g * h * h..(g + 1) * h * h],
-            &rnn.b_hh[g * h..(g + 1) * h],
-            h,
-            h,
-            dev,
-        ),
-    }
-}
-
-/// Appends a gate's weights in PyTorch layout (rows of the gate block).
-fn gate_to(g: &GateController, rnn: &mut RnnParams) {
-    let put = |lin: &Linear, w: &mut Vec<f32>, b: &mut Vec<f32>| {
-        let [d_in, d_out] = lin.weight.val().dims();
-        w.extend(transpose(&read(lin.weight.val()), d_in, d_out));
-        b.extend(read(lin.bias.as_ref().expect("gate bias").val()));
-    };
-    put(&g.input_transform, &mut rnn.w_ih, &mut rnn.b_ih);
-    put(&g.hidden_transform, &mut rnn.w_hh, &mut rnn.b_hh);
-}
-
-/// Runs an RNN over `x` `[B, T, F]` in blocks of about sqrt(T) frames, carrying the state
-/// from block to block (the same result as one whole-sequence call). burn's RNNs slice
-/// their input frame by frame, and the backward pass of every slice allocates a zero
-/// tensor of the whole input: over T frames that is O(T^2) work per layer. In blocks it is
-/// O(T sqrt(T)) (the slices of `x` into blocks, and of each block into frames).
-fn run_blocks<S>(x: Tensor<3>, mut f: impl FnMut(Tensor<3>, Option<S>) -> (Tensor<3>, Option<S>)) -> Tensor<3> {
-    let [_, t, _] = x.dims();
-    let bs = ((t as f64).sqrt().ceil() as usize).max(1);
-    if t <= bs {
-        return f(x, None).0;
-    }
-    let mut outs = Vec::with_capacity(t.div_ceil(bs));
-    let mut state = None;
-    let mut start = 0;
-    while start < t {
-        let len = bs.min(t - start);
-        let (y, s) = f(x.clone().narrow(1, start, len), state);
-        outs.push(y);
-        state = s;
-        start += len;
-    }
-    Tensor::cat(outs, 1)
-}
-
 impl Coupling {
     fn new(
         ids: &mut Ids,
@@ -268,32 +340,13 @@ impl Coupling {
         dev: &Device,
     ) -> Coupling {
         let z1 = d / 2;
-        let mut lstm = Vec::new();
-        let mut gru = Vec::new();
-        for rnn in &sp.layers {
-            let d_in = rnn.w_ih.len() / (cell.gates() * hidden);
-            match cell {
-                CellType::Lstm => {
-                    let mut m = LstmConfig::new(d_in, hidden, true).init(dev);
-                    // PyTorch gate order i, f, g, o.
-                    m.input_gate = gate_from(ids, rnn, 0, hidden, d_in, dev);
-                    m.forget_gate = Some(gate_from(ids, rnn, 1, hidden, d_in, dev));
-                    m.cell_gate = gate_from(ids, rnn, 2, hidden, d_in, dev);
-                    m.output_gate = gate_from(ids, rnn, 3, hidden, d_in, dev);
-                    lstm.push(m);
-                }
-                CellType::Gru => {
-                    let mut m = GruConfig::new(d_in, hidden, true).init(dev);
-                    // PyTorch gate order r, z, n; burn's reset_after GRU is PyTorch's.
-                    m.reset_gate = gate_from(ids, rnn, 0, hidden, d_in, dev);
-                    m.update_gate = gate_from(ids, rnn, 1, hidden, d_in, dev);
-                    m.new_gate = gate_from(ids, rnn, 2, hidden, d_in, dev);
-                    gru.push(m);
-                }
-            }
-        }
+        let rnn = sp
+            .layers
+            .iter()
+            .map(|r| FusedRnn::new(ids, r, cell, hidden, dev))
+            .collect();
         let out = linear_from(ids, &sp.out_w, &sp.out_b, sp.out_b.len(), hidden, dev);
-        Coupling { lstm, gru, out, z1 }
+        Coupling { rnn, out, z1 }
     }
 
     /// `z` `[B, T, D]`, `cond` `[B, T, C]`; the RNN state starts at zero.
@@ -302,20 +355,11 @@ impl Coupling {
         let z2n = d - self.z1;
         let z1 = z.clone().narrow(2, 0, self.z1);
         let z2 = z.narrow(2, self.z1, z2n);
-        let mut h = Tensor::cat(vec![z1.clone(), cond], 2);
-        for l in &self.lstm {
-            h = run_blocks(h, |x, st: Option<burn::nn::LstmState<2>>| {
-                let (y, s) = l.forward(x, st);
-                (y, Some(s))
-            });
-        }
-        for g in &self.gru {
-            h = run_blocks(h, |x, st: Option<Tensor<2>>| {
-                let y = g.forward(x, st);
-                let [bb, tt, hh] = y.dims();
-                let last = y.clone().narrow(1, tt - 1, 1).reshape([bb, hh]);
-                (y, Some(last))
-            });
+        let mut layers = self.rnn.iter();
+        let first = layers.next().expect("coupling without RNN layers");
+        let mut h = first.forward(&[z1.clone(), cond]);
+        for l in layers {
+            h = l.forward(&[h]);
         }
         let h = self.out.forward(h).reshape([b, t, z2n, 2]);
         let shift = h.clone().narrow(3, 0, 1).reshape([b, t, z2n]);
@@ -452,32 +496,7 @@ impl TrainFlow {
             .steps
             .iter()
             .map(|s| {
-                let mut layers = Vec::new();
-                for l in &s.coupling.lstm {
-                    let mut r = RnnParams {
-                        w_ih: vec![],
-                        w_hh: vec![],
-                        b_ih: vec![],
-                        b_hh: vec![],
-                    };
-                    gate_to(&l.input_gate, &mut r);
-                    gate_to(l.forget_gate.as_ref().expect("forget gate"), &mut r);
-                    gate_to(&l.cell_gate, &mut r);
-                    gate_to(&l.output_gate, &mut r);
-                    layers.push(r);
-                }
-                for g in &s.coupling.gru {
-                    let mut r = RnnParams {
-                        w_ih: vec![],
-                        w_hh: vec![],
-                        b_ih: vec![],
-                        b_hh: vec![],
-                    };
-                    gate_to(&g.reset_gate, &mut r);
-                    gate_to(&g.update_gate, &mut r);
-                    gate_to(&g.new_gate, &mut r);
-                    layers.push(r);
-                }
+                let layers = s.coupling.rnn.iter().map(FusedRnn::to_params).collect();
                 let [h, o] = s.coupling.out.weight.val().dims();
                 StepParams {
                     actnorm_bias: read(s.actnorm.bias.val()),
@@ -517,8 +536,23 @@ impl TrainFlow {
         let c = self.cond_dim();
         assert_eq!(x.len(), b * self.pose_dim * t, "x size");
         assert_eq!(cond.len(), b * c * t, "cond size");
-        let x = tensor3(x, [b, self.pose_dim, t], dev).swap_dims(1, 2);
-        let cond = tensor3(cond, [b, c, t], dev).swap_dims(1, 2);
+        // Transposed on the host: the device tensors are contiguous `[B, T, ·]` (the RNN
+        // input projection reads `cond` as `[B*T, C]` in every flow step).
+        let bt = |v: &[f32], ch: usize| -> Vec<f32> {
+            let mut out = vec![0f32; v.len()];
+            for bi in 0..b {
+                let src = &v[bi * ch * t..(bi + 1) * ch * t];
+                let dst = &mut out[bi * ch * t..(bi + 1) * ch * t];
+                for ci in 0..ch {
+                    for ti in 0..t {
+                        dst[ti * ch + ci] = src[ci * t + ti];
+                    }
+                }
+            }
+            out
+        };
+        let x = tensor3(&bt(x, self.pose_dim), [b, t, self.pose_dim], dev);
+        let cond = tensor3(&bt(cond, c), [b, t, c], dev);
         (x, cond)
     }
 

@@ -1,0 +1,255 @@
+//! Glue between the dataset, the training loop and the blob: `train`, `export`, and the
+//! samples written during training.
+
+use crate::dataset::{Dataset, DatasetConfig};
+use crate::export::{build_blob, BlobMeta, Quant, SkeletonMeta};
+use crate::flow_params::FlowParams;
+use crate::train::{self, BatchSource, TrainBatch, TrainConfig, TrainSummary};
+use anyhow::{bail, Context, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use stylegestures_runtime::rng::Pcg32;
+
+/// The dataset as the training loop sees it. With `zero_control` the speech features are
+/// replaced by zeros (the ablation that shows whether a model uses the speech).
+pub struct DatasetSource<'a> {
+    pub dataset: &'a Dataset,
+    pub zero_control: bool,
+}
+
+impl DatasetSource<'_> {
+    fn convert(&self, b: crate::dataset::Batch) -> TrainBatch {
+        let mut cond = b.cond;
+        if self.zero_control {
+            let past = self.dataset.config.seqlen * b.pose_dim;
+            for ch in cond
+                .chunks_exact_mut(b.frames)
+                .enumerate()
+                .filter(|(i, _)| i % b.cond_dim >= past)
+            {
+                ch.1.iter_mut().for_each(|v| *v = 0.0);
+            }
+        }
+        TrainBatch {
+            batch: b.batch,
+            frames: b.frames,
+            pose_dim: b.pose_dim,
+            cond_dim: b.cond_dim,
+            x: b.x,
+            cond,
+        }
+    }
+}
+
+impl BatchSource for DatasetSource<'_> {
+    fn pose_dim(&self) -> usize {
+        self.dataset.pose_dim()
+    }
+    fn control_dim(&self) -> usize {
+        self.dataset.control_dim()
+    }
+    fn train_batch(&self, rng: &mut Pcg32, batch: usize) -> TrainBatch {
+        // Windows uniformly with replacement; the loop applies the pose dropout itself.
+        let list = self.dataset.window_list(false);
+        let windows: Vec<(bool, usize, usize)> = (0..batch)
+            .map(|_| {
+                let (seq, start) = list[rng.next_u32() as usize % list.len().max(1)];
+                (false, seq, start)
+            })
+            .collect();
+        self.convert(self.dataset.window_batch(&windows, None))
+    }
+    fn validation_batches(&self, batch: usize) -> Vec<TrainBatch> {
+        self.dataset
+            .validation_batches(batch)
+            .into_iter()
+            .map(|b| self.convert(b))
+            .collect()
+    }
+}
+
+/// What a run needs besides its checkpoint to become a blob: written to `RUN/data.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunData {
+    pub data_dir: PathBuf,
+    pub dataset: DatasetConfig,
+    pub scalers: crate::dataset::Scalers,
+    pub silence: Vec<f32>,
+    pub pose_names: Vec<String>,
+    pub pose_joints: Vec<String>,
+    pub skeleton_hierarchy: String,
+    pub constant_frame: Vec<f32>,
+    pub heldout: Vec<String>,
+    pub zero_control: bool,
+}
+
+/// The standardised control of silence: the mean of the quietest 5% of training frames
+/// (real and demo recordings have a noise floor, so digital silence would be out of range).
+fn silence_frame(ds: &Dataset) -> Vec<f32> {
+    let c = ds.control_dim();
+    let mut frames: Vec<&[f32]> = ds
+        .train
+        .iter()
+        .flat_map(|s| s.control.chunks_exact(c))
+        .collect();
+    if frames.is_empty() {
+        return vec![0.0; c];
+    }
+    frames.sort_by(|a, b| a.iter().sum::<f32>().total_cmp(&b.iter().sum::<f32>()));
+    let n = (frames.len() / 20).max(1);
+    (0..c)
+        .map(|j| frames[..n].iter().map(|f| f[j]).sum::<f32>() / n as f32)
+        .collect()
+}
+
+impl RunData {
+    fn new(data_dir: &Path, ds: &Dataset, zero_control: bool) -> Self {
+        RunData {
+            data_dir: data_dir.to_path_buf(),
+            dataset: ds.config.clone(),
+            scalers: ds.scalers.clone(),
+            silence: silence_frame(ds),
+            pose_names: ds.pose_names.clone(),
+            pose_joints: ds.pose_joints.clone(),
+            skeleton_hierarchy: ds.skeleton_hierarchy.clone(),
+            constant_frame: ds.constant_frame.clone(),
+            heldout: ds
+                .valid
+                .iter()
+                .filter(|s| !s.mirrored)
+                .map(|s| s.name.clone())
+                .collect(),
+            zero_control,
+        }
+    }
+
+    fn path(run_dir: &Path) -> PathBuf {
+        run_dir.join("data.json")
+    }
+
+    pub fn load(run_dir: &Path) -> Result<Self> {
+        let p = Self::path(run_dir);
+        let text = std::fs::read_to_string(&p)
+            .with_context(|| format!("{}: cannot read (not a training run?)", p.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("{}: malformed", p.display()))
+    }
+
+    /// Everything of a blob but the flow.
+    pub fn blob_meta(&self, params: &FlowParams) -> Result<BlobMeta> {
+        let mut meta = BlobMeta::stylegestures_default(
+            self.dataset.sample_rate,
+            self.dataset.pad,
+            params.pose_dim,
+            params.control_dim,
+        );
+        meta.fps = u16::try_from(self.dataset.fps)?;
+        meta.pose_names = self.pose_names.clone();
+        meta.pose_mean = self.scalers.pose_mean.clone();
+        meta.pose_std = self.scalers.pose_std.clone();
+        meta.control_mean = self.scalers.control_mean.clone();
+        meta.control_std = self.scalers.control_std.clone();
+        meta.silence = self.silence.clone();
+        if !self.skeleton_hierarchy.is_empty() {
+            meta.skeleton = Some(SkeletonMeta {
+                hierarchy: self.skeleton_hierarchy.clone(),
+                frame_time: 1.0 / self.dataset.fps as f32,
+                constant_frame: self.constant_frame.clone(),
+                pose_joints: self.pose_joints.clone(),
+            });
+        }
+        meta.notes = format!(
+            "trained on {}{}",
+            self.data_dir.display(),
+            if self.zero_control {
+                " WITH CONTROL ZEROED (ablation)"
+            } else {
+                ""
+            }
+        );
+        Ok(meta)
+    }
+}
+
+/// Options of `stylegestures train` beyond the config file.
+#[derive(Debug, Clone, Default)]
+pub struct TrainOptions {
+    pub resume: bool,
+    pub zero_control: bool,
+    pub steps: Option<u64>,
+}
+
+/// Loads the dataset, writes `RUN/data.json`, trains, and writes sample BVHs of the first
+/// held-out file to `RUN/samples/` at the config's sampling interval.
+pub fn run_training(
+    data_dir: &Path,
+    run_dir: &Path,
+    cfg: &TrainConfig,
+    opts: &TrainOptions,
+) -> Result<TrainSummary> {
+    let mut cfg = cfg.clone();
+    if let Some(s) = opts.steps {
+        cfg.steps = s;
+    }
+    let ds_cfg = DatasetConfig {
+        seqlen: cfg.seqlen,
+        lookahead: cfg.lookahead,
+        window: cfg.window + cfg.seqlen + cfg.lookahead,
+        pose_dropout: cfg.pose_dropout as f32,
+        ..DatasetConfig::default()
+    };
+    let ds = Dataset::load(data_dir, &ds_cfg)?;
+    eprintln!("{}", ds.summary());
+    std::fs::create_dir_all(run_dir)
+        .with_context(|| format!("{}: cannot create", run_dir.display()))?;
+    let run_data = RunData::new(data_dir, &ds, opts.zero_control);
+    if opts.resume && RunData::path(run_dir).exists() {
+        let old = RunData::load(run_dir)?;
+        if old.scalers != run_data.scalers || old.zero_control != run_data.zero_control {
+            bail!(
+                "{}: the data changed since this run started (different scalers); start a new run",
+                data_dir.display()
+            );
+        }
+    }
+    crate::fsutil::write_atomic(
+        &RunData::path(run_dir),
+        serde_json::to_string_pretty(&run_data)?.as_bytes(),
+    )?;
+    let sample_audio = match run_data.heldout.first() {
+        Some(name) => Some(crate::audio::read_wav(
+            &data_dir.join("audio").join(format!("{name}.wav")),
+        )?),
+        None => None,
+    };
+    let samples_dir = run_dir.join("samples");
+    let mut on_sample = |params: &FlowParams, step: u64| -> Result<()> {
+        let Some(audio) = &sample_audio else {
+            return Ok(());
+        };
+        let blob = build_blob(params, &run_data.blob_meta(params)?, Quant::F32)?;
+        let model = crate::synthesis::model(&blob)?;
+        let poses = crate::synthesis::synth_audio(&model, audio, 0, 1.0)?;
+        let text = crate::bvh_out::poses_to_bvh(&model, &poses)?;
+        std::fs::create_dir_all(&samples_dir)?;
+        crate::fsutil::write_atomic(
+            &samples_dir.join(format!("step_{step:07}.bvh")),
+            text.as_bytes(),
+        )
+    };
+    let source = DatasetSource {
+        dataset: &ds,
+        zero_control: opts.zero_control,
+    };
+    train::train(&source, &cfg, run_dir, opts.resume, &mut on_sample)
+}
+
+/// The blob of a training run (its latest checkpoint), folded and quantised.
+pub fn export_run(run_dir: &Path, quant: Quant) -> Result<Vec<u8>> {
+    let (params, _cfg) = train::load_run_params(run_dir)?;
+    let run_data = RunData::load(if run_dir.is_file() {
+        run_dir.parent().unwrap_or(Path::new("."))
+    } else {
+        run_dir
+    })?;
+    build_blob(&params, &run_data.blob_meta(&params)?, quant)
+}
