@@ -363,10 +363,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench {
             train: true,
             config,
-            frames,
+            train_steps,
             json,
             ..
-        } => bench_train(config.as_deref(), frames, json)?,
+        } => bench_train(config.as_deref(), train_steps, json)?,
         Command::Bench {
             model,
             frames,

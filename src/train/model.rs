@@ -3,6 +3,10 @@
 //! Layout inside the model is `[B, T, channels]` (the RNN's); the public entry points take
 //! the reference's `[B, D, T]` / `[B, cond, T]` and transpose once.
 //!
+//! The RNN layers are our own fused LSTM / GRU ([`FusedRnn`]): one input-projection matmul
+//! per block of frames and one recurrence matmul per frame, instead of burn's per-gate
+//! `Linear` layers on every frame.
+//!
 //! Every trainable value is created with a FIXED [`ParamId`] (`ID_BASE` + its index in a
 //! deterministic walk of the flow), so a model rebuilt from a checkpoint has the same ids as
 //! the one that was saved and burn's optimiser record (keyed by ids) applies to it directly.
@@ -186,27 +190,25 @@ pub struct FusedRnn {
     pub cell_code: usize,
 }
 
-/// The frames of `x` `[B, T, G]` as `[B, G]` tensors, sliced in two levels (blocks of about
-/// sqrt(T) frames, then frames): the backward pass of every slice allocates a zero tensor
-/// of its whole input, so one level would cost O(T^2) per layer, two cost O(T sqrt(T)).
-fn frames(x: Tensor<3>) -> Vec<Tensor<2>> {
-    let [b, t, g] = x.dims();
-    let bs = ((t as f64).sqrt().ceil() as usize).max(1);
-    let mut out = Vec::with_capacity(t);
-    let mut start = 0;
-    while start < t {
-        let len = bs.min(t - start);
-        let blk = if len == t { x.clone() } else { x.clone().narrow(1, start, len) };
-        for j in 0..len {
-            out.push(blk.clone().narrow(1, j, 1).reshape([b, g]));
-        }
-        start += len;
-    }
-    out
+/// Frames per block of the first RNN layer's input projection (see [`FusedRnn::forward`]).
+fn block_len(t: usize) -> usize {
+    ((t as f64).sqrt().ceil() as usize).max(1)
+}
+
+/// The recurrent state of one layer.
+enum State {
+    Lstm { h: Tensor<2>, c: Tensor<2> },
+    Gru { h: Tensor<2> },
 }
 
 impl FusedRnn {
-    fn new(ids: &mut Ids, rnn: &RnnParams, cell: CellType, hidden: usize, dev: &Device) -> FusedRnn {
+    fn new(
+        ids: &mut Ids,
+        rnn: &RnnParams,
+        cell: CellType,
+        hidden: usize,
+        dev: &Device,
+    ) -> FusedRnn {
         let g = cell.gates() * hidden;
         let d_in = rnn.w_ih.len() / g;
         FusedRnn {
@@ -232,76 +234,147 @@ impl FusedRnn {
         }
     }
 
-    /// Runs the layer over the concatenation (along channels) of `parts` (each `[B, T, ·]`)
-    /// from a zero state; returns `[B, T, H]`. The concatenation is never built: each part
-    /// is multiplied by its rows of `w_ih`.
-    pub fn forward(&self, parts: &[Tensor<3>]) -> Tensor<3> {
-        let [b, t, _] = parts[0].dims();
+    /// One frame: `xp` `[B, G]` is the input projection of the frame (plus both biases for
+    /// the LSTM, plus `b_ih` for the GRU); returns the new state (its `h` is the output).
+    fn cell(&self, xp: Tensor<2>, st: Option<State>, w_hh: &Tensor<2>, b_hh: &Tensor<2>) -> State {
         let h = self.hidden;
+        if self.cell_code == 0 {
+            let (gates, c) = match st {
+                Some(State::Lstm { h: hh, c }) => (xp + hh.matmul(w_hh.clone()), Some(c)),
+                _ => (xp, None),
+            };
+            // PyTorch: c' = f c + i g, h' = o tanh(c') (gate blocks i, f, g, o).
+            let i = sigmoid(gates.clone().narrow(1, 0, h));
+            let gg = gates.clone().narrow(1, 2 * h, h).tanh();
+            let o = sigmoid(gates.clone().narrow(1, 3 * h, h));
+            let nc = match c {
+                Some(c) => sigmoid(gates.narrow(1, h, h)) * c + i * gg,
+                None => i * gg,
+            };
+            State::Lstm {
+                h: o * nc.clone().tanh(),
+                c: nc,
+            }
+        } else {
+            let prev = match st {
+                Some(State::Gru { h }) => Some(h),
+                _ => None,
+            };
+            let hp = match &prev {
+                Some(hh) => hh.clone().matmul(w_hh.clone()) + b_hh.clone(),
+                None => b_hh.clone(),
+            };
+            // PyTorch: r, z = sigmoid(W_i x + b_i + W_h h + b_h) (blocks r, z),
+            // n = tanh(W_in x + b_in + r (W_hn h + b_hn)), h' = (1 - z) n + z h, computed
+            // as PyTorch does: n + z (h - n).
+            let rz = sigmoid(xp.clone().narrow(1, 0, 2 * h) + hp.clone().narrow(1, 0, 2 * h));
+            let r = rz.clone().narrow(1, 0, h);
+            let z = rz.narrow(1, h, h);
+            let n = (xp.narrow(1, 2 * h, h) + r * hp.narrow(1, 2 * h, h)).tanh();
+            let nh = match prev {
+                Some(hh) => n.clone() + z * (hh - n),
+                None => n.clone() - z * n,
+            };
+            State::Gru { h: nh }
+        }
+    }
+
+    fn hidden_of(st: &State) -> Tensor<2> {
+        match st {
+            State::Lstm { h, .. } | State::Gru { h } => h.clone(),
+        }
+    }
+
+    /// The bias folded into the input projection, `[1, G]`.
+    fn in_bias(&self) -> Tensor<2> {
+        let g = self.b_ih.val().dims()[0];
+        if self.cell_code == 0 {
+            (self.b_ih.val() + self.b_hh.val()).reshape([1, g])
+        } else {
+            self.b_ih.val().reshape([1, g])
+        }
+    }
+
+    /// Runs the layer from a zero state over the concatenation (along channels) of `parts`
+    /// (each `[B, T, ·]`); returns the output frames (`[B, H]` each).
+    ///
+    /// The concatenation is never built: each part is multiplied by its rows of `w_ih`. The
+    /// input projection is done per block of about sqrt(T) frames (one `[B*len, in] x [in, G]`
+    /// matmul each) on slices of the INPUTS, then sliced into frames: slicing a tracked
+    /// tensor costs a zero tensor of its whole size in the backward pass, so slicing the
+    /// projection of all frames frame by frame would be O(T^2); the inputs here are either
+    /// untracked (the conditioning) or narrow (z1).
+    pub fn forward(&self, parts: &[Tensor<3>]) -> Vec<Tensor<2>> {
+        let [b, t, _] = parts[0].dims();
         let w_ih = self.w_ih.val();
         let [_, g] = w_ih.dims();
-        let lstm = self.cell_code == 0;
-        // LSTM: both biases go into the projection; GRU: b_hh stays with the hidden part
-        // (n = tanh(W_in x + b_in + r * (W_hn h + b_hn))).
-        let bias = if lstm { self.b_ih.val() + self.b_hh.val() } else { self.b_ih.val() };
-        let mut xp: Option<Tensor<2>> = None;
+        let bias = self.in_bias();
+        let mut wp = Vec::with_capacity(parts.len());
         let mut off = 0;
         for p in parts {
-            let [_, _, w] = p.dims();
-            let wp = if parts.len() == 1 { w_ih.clone() } else { w_ih.clone().narrow(0, off, w) };
-            let y = p.clone().reshape([b * t, w]).matmul(wp);
-            xp = Some(match xp {
-                Some(a) => a + y,
-                None => y,
+            let w = p.dims()[2];
+            wp.push(if parts.len() == 1 {
+                w_ih.clone()
+            } else {
+                w_ih.clone().narrow(0, off, w)
             });
             off += w;
         }
-        let xp = (xp.expect("no RNN input") + bias.reshape([1, g])).reshape([b, t, g]);
         let w_hh = self.w_hh.val();
-        let mut outs: Vec<Tensor<2>> = Vec::with_capacity(t);
-        let mut hid: Option<Tensor<2>> = None;
-        if lstm {
-            let mut c: Option<Tensor<2>> = None;
-            for xt in frames(xp) {
-                let gates = match &hid {
-                    Some(hh) => xt + hh.clone().matmul(w_hh.clone()),
-                    None => xt,
+        let b_hh = self.b_hh.val().reshape([1, g]);
+        let bs = block_len(t);
+        let mut outs = Vec::with_capacity(t);
+        let mut st: Option<State> = None;
+        let mut start = 0;
+        while start < t {
+            let len = bs.min(t - start);
+            let mut xp: Option<Tensor<2>> = None;
+            for (p, w) in parts.iter().zip(&wp) {
+                let pw = p.dims()[2];
+                let blk = if len == t {
+                    p.clone()
+                } else {
+                    p.clone().narrow(1, start, len)
                 };
-                let i = sigmoid(gates.clone().narrow(1, 0, h));
-                let gg = gates.clone().narrow(1, 2 * h, h).tanh();
-                let o = sigmoid(gates.clone().narrow(1, 3 * h, h));
-                let nc = match c {
-                    Some(c) => sigmoid(gates.narrow(1, h, h)) * c + i * gg,
-                    None => i * gg,
-                };
-                let nh = o * nc.clone().tanh();
-                c = Some(nc);
-                hid = Some(nh.clone());
-                outs.push(nh);
+                let y = blk.reshape([b * len, pw]).matmul(w.clone());
+                xp = Some(match xp {
+                    Some(a) => a + y,
+                    None => y,
+                });
             }
-        } else {
-            let b_hh = self.b_hh.val().reshape([1, g]);
-            for xt in frames(xp) {
-                let hp = match &hid {
-                    Some(hh) => hh.clone().matmul(w_hh.clone()) + b_hh.clone(),
-                    None => b_hh.clone().expand([b, g]),
+            let xp = (xp.expect("no RNN input") + bias.clone()).reshape([b, len, g]);
+            for j in 0..len {
+                let xt = if len == 1 {
+                    xp.clone().reshape([b, g])
+                } else {
+                    xp.clone().narrow(1, j, 1).reshape([b, g])
                 };
-                let rz = sigmoid(
-                    xt.clone().narrow(1, 0, 2 * h) + hp.clone().narrow(1, 0, 2 * h),
-                );
-                let r = rz.clone().narrow(1, 0, h);
-                let z = rz.narrow(1, h, h);
-                let n = (xt.narrow(1, 2 * h, h) + r * hp.narrow(1, 2 * h, h)).tanh();
-                // h' = (1 - z) n + z h = n + z (h - n).
-                let nh = match &hid {
-                    Some(hh) => n.clone() + z * (hh.clone() - n),
-                    None => n.clone() - z * n,
-                };
-                hid = Some(nh.clone());
-                outs.push(nh);
+                let ns = self.cell(xt, st.take(), &w_hh, &b_hh);
+                outs.push(Self::hidden_of(&ns));
+                st = Some(ns);
             }
+            start += len;
         }
-        Tensor::stack(outs, 1)
+        outs
+    }
+
+    /// Runs the layer from a zero state over input frames `[B, in]`; returns the output
+    /// frames.
+    pub fn forward_frames(&self, xs: Vec<Tensor<2>>) -> Vec<Tensor<2>> {
+        let w_ih = self.w_ih.val();
+        let g = w_ih.dims()[1];
+        let bias = self.in_bias();
+        let w_hh = self.w_hh.val();
+        let b_hh = self.b_hh.val().reshape([1, g]);
+        let mut outs = Vec::with_capacity(xs.len());
+        let mut st: Option<State> = None;
+        for x in xs {
+            let xt = x.matmul(w_ih.clone()) + bias.clone();
+            let ns = self.cell(xt, st.take(), &w_hh, &b_hh);
+            outs.push(Self::hidden_of(&ns));
+            st = Some(ns);
+        }
+        outs
     }
 }
 
@@ -359,8 +432,9 @@ impl Coupling {
         let first = layers.next().expect("coupling without RNN layers");
         let mut h = first.forward(&[z1.clone(), cond]);
         for l in layers {
-            h = l.forward(&[h]);
+            h = l.forward_frames(h);
         }
+        let h: Tensor<3> = Tensor::stack(h, 1);
         let h = self.out.forward(h).reshape([b, t, z2n, 2]);
         let shift = h.clone().narrow(3, 0, 1).reshape([b, t, z2n]);
         let raw = h.narrow(3, 1, 1).reshape([b, t, z2n]);
