@@ -1,0 +1,169 @@
+//! The training workflow end to end on a tiny synthetic dataset: make-demo-data -> train ->
+//! resume -> export -> synth, and the likelihood of a checkpoint equals that of its blob.
+#![cfg(feature = "train")]
+
+mod common;
+use std::path::Path;
+use std::process::Command;
+use stylegestures::npyio::write_npy;
+
+fn exe() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_stylegestures"))
+}
+
+fn run_ok(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn tiny_config(dir: &Path, steps: u64) -> std::path::PathBuf {
+    let p = dir.join("tiny.toml");
+    std::fs::write(
+        &p,
+        format!("k = 2\nhidden = 8\nbatch_size = 4\nsteps = {steps}\nwarmup = 10\nlog_every = 1\nval_every = 2\ncheckpoint_every = 2\nsample_every = 4\nprogress = false\n"),
+    )
+    .unwrap();
+    p
+}
+
+#[test]
+fn demo_data_train_export_synth() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("demo");
+    run_ok(exe().arg("make-demo-data").arg(&data).args([
+        "--files",
+        "3",
+        "--seconds",
+        "9",
+        "--procedural",
+    ]));
+    let cfg = tiny_config(dir.path(), 4);
+    let run = dir.path().join("run");
+    run_ok(
+        exe()
+            .arg("train")
+            .arg("--data")
+            .arg(&data)
+            .arg("--out")
+            .arg(&run)
+            .arg("--config")
+            .arg(&cfg),
+    );
+    assert!(run.join("checkpoint.sgtrain").exists() && run.join("data.json").exists());
+    assert!(
+        run.join("samples/step_0000004.bvh").exists(),
+        "a sample of held-out speech was written"
+    );
+    let log = std::fs::read_to_string(run.join("log.jsonl")).unwrap();
+    assert!(
+        log.lines().any(|l| l.contains("val_nll")),
+        "validation nll is logged"
+    );
+    // A second train without --resume refuses to clobber the run.
+    let again = exe()
+        .arg("train")
+        .arg("--data")
+        .arg(&data)
+        .arg("--out")
+        .arg(&run)
+        .arg("--config")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert!(!again.status.success());
+    // Resume to 6 steps.
+    let cfg6 = tiny_config(dir.path(), 6);
+    run_ok(
+        exe()
+            .arg("train")
+            .arg("--data")
+            .arg(&data)
+            .arg("--out")
+            .arg(&run)
+            .arg("--config")
+            .arg(&cfg6)
+            .arg("--resume"),
+    );
+
+    let blob = dir.path().join("m.sgw");
+    run_ok(
+        exe()
+            .arg("export")
+            .arg(&run)
+            .arg("-o")
+            .arg(&blob)
+            .args(["--quant", "f32"]),
+    );
+    let out = dir.path().join("out.bvh");
+    let wav = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/speech.wav");
+    run_ok(
+        exe()
+            .arg("synth")
+            .arg(&wav)
+            .arg("--model")
+            .arg(&blob)
+            .arg("-o")
+            .arg(&out),
+    );
+    let bvh = stylegestures::bvh::Bvh::parse(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(bvh.frames(), 81);
+
+    // A failed export leaves an existing file untouched.
+    let before = std::fs::read(&blob).unwrap();
+    let bad = exe()
+        .arg("export")
+        .arg(dir.path().join("no-such-run"))
+        .arg("-o")
+        .arg(&blob)
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert_eq!(std::fs::read(&blob).unwrap(), before);
+
+    // nll from the checkpoint (burn) equals nll from the exported blob (host f64).
+    let (b, t, d, c) = (2usize, 7usize, 45usize, 927usize);
+    let mut rng = stylegestures_runtime::rng::Pcg32::new(3);
+    let mut spare = None;
+    let x: Vec<f32> = (0..b * d * t).map(|_| rng.normal(&mut spare)).collect();
+    let cond: Vec<f32> = (0..b * c * t).map(|_| rng.normal(&mut spare)).collect();
+    let (xp, cp) = (dir.path().join("x.npy"), dir.path().join("c.npy"));
+    write_npy(&xp, &[b, d, t], &x).unwrap();
+    write_npy(&cp, &[b, c, t], &cond).unwrap();
+    let parse = |s: String| -> Vec<f64> {
+        let v: serde_json::Value = serde_json::from_str(&s).unwrap();
+        v["nll"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let from_ckpt = parse(run_ok(
+        exe()
+            .arg("nll")
+            .arg("--model")
+            .arg(&run)
+            .arg("--x")
+            .arg(&xp)
+            .arg("--cond")
+            .arg(&cp),
+    ));
+    let from_blob = parse(run_ok(
+        exe()
+            .arg("nll")
+            .arg("--model")
+            .arg(&blob)
+            .arg("--x")
+            .arg(&xp)
+            .arg("--cond")
+            .arg(&cp),
+    ));
+    for (a, bb) in from_ckpt.iter().zip(&from_blob) {
+        assert!(((a - bb) / bb).abs() < 1e-4, "checkpoint {a} vs blob {bb}");
+    }
+}
