@@ -4,23 +4,8 @@
 mod common;
 use common::*;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use stylegestures::audio::{read_wav, Audio};
 use stylegestures::npyio::{read_npy, write_npy};
-
-fn exe() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_stylegestures"))
-}
-
-fn run_ok(cmd: &mut Command) -> String {
-    let out = cmd.output().unwrap();
-    assert!(
-        out.status.success(),
-        "failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
 
 fn bvh_frames(path: &Path) -> usize {
     let text = std::fs::read_to_string(path).unwrap();

@@ -3,23 +3,9 @@
 #![cfg(feature = "train")]
 
 mod common;
+use common::{exe, run_ok};
 use std::path::Path;
-use std::process::Command;
 use stylegestures::npyio::write_npy;
-
-fn exe() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_stylegestures"))
-}
-
-fn run_ok(cmd: &mut Command) -> String {
-    let out = cmd.output().unwrap();
-    assert!(
-        out.status.success(),
-        "failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
 
 fn tiny_config(dir: &Path, steps: u64) -> std::path::PathBuf {
     let p = dir.join("tiny.toml");

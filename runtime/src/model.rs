@@ -77,8 +77,7 @@ impl ArenaLayout {
 impl<'a> Model<'a> {
     /// Parses and validates a blob; the model borrows `bytes`.
     pub fn from_bytes(bytes: &'a [u8]) -> Result<Self> {
-        let blob = Blob::from_bytes(bytes)?;
-        let sizes = blob.validate()?;
+        let (blob, sizes) = Blob::from_bytes_with_sizes(bytes)?;
         let mel = MelConfig::from_features(&blob.features);
         let layout = ArenaLayout::new(&sizes, &mel)?;
         Ok(Model {

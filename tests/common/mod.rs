@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
+use std::process::Command;
 use stylegestures::export::Quant;
 use stylegestures::import_model::{import_torch, ImportOptions, SkeletonChoice};
 use stylegestures::npyio::{read_npz, Array};
@@ -87,4 +88,20 @@ pub fn std_dev(v: &[f32]) -> f32 {
     let n = v.len() as f64;
     let m = v.iter().map(|&x| x as f64).sum::<f64>() / n;
     (v.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / n).sqrt() as f32
+}
+
+/// The CLI binary under test.
+pub fn exe() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_stylegestures"))
+}
+
+/// Runs a command that must succeed; returns its stdout.
+pub fn run_ok(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
 }

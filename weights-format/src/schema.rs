@@ -192,6 +192,11 @@ pub struct Blob<'a> {
 impl<'a> Blob<'a> {
     /// Decodes and validates a blob. Never panics; every problem is an [`Error`].
     pub fn from_bytes(bytes: &'a [u8]) -> Result<Self> {
+        Self::from_bytes_with_sizes(bytes).map(|(blob, _)| blob)
+    }
+
+    /// As [`from_bytes`](Self::from_bytes), also returning the sizes validation derived.
+    pub fn from_bytes_with_sizes(bytes: &'a [u8]) -> Result<(Self, crate::ModelSizes)> {
         if bytes.len() < MAGIC.len() + 1 + 4 {
             return Err(Error::TooShort);
         }
@@ -214,8 +219,8 @@ impl<'a> Blob<'a> {
         if !rest.is_empty() {
             return Err(Error::TrailingBytes);
         }
-        blob.validate()?;
-        Ok(blob)
+        let sizes = blob.validate()?;
+        Ok((blob, sizes))
     }
 
     /// Encodes the blob with its checksum, after validating it.

@@ -1,0 +1,94 @@
+//! The bundled default model responds to speech: given real speech with pauses of a few
+//! seconds, its arms move clearly more during speech than in the pauses.
+
+use std::path::Path;
+use stylegestures::audio::{read_wav, Audio};
+use stylegestures::synthesis::{model, synth_audio, DEFAULT_MODEL};
+use stylegestures_runtime::rng::Pcg32;
+
+/// `[pause, speech, pause, speech, pause]` with a low noise floor; returns the audio and a
+/// per-20-fps-frame label: Some(true) speech, Some(false) pause, None near a boundary.
+fn speech_with_pauses() -> (Audio, Vec<Option<bool>>) {
+    let speech =
+        read_wav(&Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/speech.wav")).unwrap();
+    let rate = speech.sample_rate as usize;
+    let pause = 4 * rate;
+    let mut rng = Pcg32::new(2);
+    let mut spare = None;
+    let mut samples = Vec::new();
+    let mut labels = Vec::new();
+    for part in 0..5 {
+        let is_speech = part % 2 == 1;
+        let n = if is_speech {
+            speech.samples.len()
+        } else {
+            pause
+        };
+        for i in 0..n {
+            let noise = 0.002 * rng.normal(&mut spare);
+            samples.push(if is_speech {
+                speech.samples[i] + noise
+            } else {
+                noise
+            });
+        }
+        let frames = n / (rate / 20);
+        for f in 0..frames {
+            // The model looks 1 s ahead: leave out the second before and after each boundary.
+            let near = f < 20 || f + 20 >= frames;
+            labels.push(if near { None } else { Some(is_speech) });
+        }
+    }
+    (
+        Audio {
+            sample_rate: speech.sample_rate,
+            samples,
+        },
+        labels,
+    )
+}
+
+#[test]
+fn arms_move_more_in_speech_than_in_pauses() {
+    let m = model(DEFAULT_MODEL).unwrap();
+    let names: Vec<&str> = m.blob().features.pose_names.split('\n').collect();
+    let arm: Vec<usize> = (0..names.len())
+        .filter(|&i| {
+            ["Arm", "ForeArm", "Hand"]
+                .iter()
+                .any(|j| names[i].contains(j))
+        })
+        .collect();
+    assert!(
+        arm.len() >= 12,
+        "the model names its arm features: {names:?}"
+    );
+    let (audio, labels) = speech_with_pauses();
+    let d = m.sizes().pose;
+    let mut ratios = Vec::new();
+    for seed in [0, 1, 2] {
+        let poses = synth_audio(&m, &audio, seed, 1.0).unwrap();
+        let f = &poses.features;
+        let (mut speech, mut pause) = ((0.0, 0), (0.0, 0));
+        for t in 1..poses.frames().min(labels.len()) {
+            let motion: f32 = arm
+                .iter()
+                .map(|&j| (f[t * d + j] - f[(t - 1) * d + j]).abs())
+                .sum();
+            match labels[t] {
+                Some(true) => speech = (speech.0 + motion as f64, speech.1 + 1),
+                Some(false) => pause = (pause.0 + motion as f64, pause.1 + 1),
+                None => {}
+            }
+        }
+        let ratio = (speech.0 / speech.1 as f64) / (pause.0 / pause.1 as f64);
+        eprintln!("seed {seed}: arm motion speech / pause = {ratio:.2}");
+        ratios.push(ratio);
+    }
+    for r in ratios {
+        assert!(
+            r > 1.5,
+            "arms should move clearly more during speech (ratio {r:.2})"
+        );
+    }
+}
