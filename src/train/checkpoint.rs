@@ -1,6 +1,6 @@
 //! Training checkpoints: one self-contained file, written atomically.
 //!
-//! Layout: the 8 bytes `SGTRAIN1`, a little-endian u64 header length, the header (JSON:
+//! Layout: the 8 bytes `SGTRAIN2`, a little-endian u64 header length, the header (JSON:
 //! step, the PCG32 state, the full [`TrainConfig`], the flow's shape, per step the fixed
 //! permutation `perm`, `sign_s` and the ActNorm `initialised` flag, and the list of tensors
 //! with their lengths), then every tensor as little-endian f32 in the listed order, then
@@ -18,7 +18,7 @@ use stylegestures_weights::{CellType, Prior};
 use super::config::TrainConfig;
 use crate::flow_params::{FlowParams, RnnParams, StepParams};
 
-const MAGIC: &[u8; 8] = b"SGTRAIN1";
+const MAGIC: &[u8; 8] = b"SGTRAIN2";
 /// File name of the latest checkpoint inside a run folder.
 pub const CHECKPOINT_FILE: &str = "checkpoint.sgtrain";
 
