@@ -60,7 +60,9 @@ fn resume_is_exact() {
     let full = train(&src, &cfg, &a, false, &mut |_, _| Ok(())).unwrap();
     assert_eq!(full.final_step, 12);
     assert_eq!(full.losses.len(), 12);
-    assert_eq!(full.validations.len(), 3);
+    // steps 0 (after the ActNorm initialisation), 4, 8 and 12
+    assert_eq!(full.validations.len(), 4);
+    assert_eq!(full.validations[0].0, 0);
 
     // Same run, killed at step 8 (after the step-6 checkpoint) by the sample callback.
     let mut killing = cfg.clone();
@@ -78,7 +80,7 @@ fn resume_is_exact() {
         full.losses[6..].to_vec(),
         "resumed losses differ"
     );
-    assert_eq!(resumed.validations, full.validations[1..].to_vec());
+    assert_eq!(resumed.validations, full.validations[2..].to_vec());
     // The log of the resumed run has every step once, with the uninterrupted run's losses.
     assert_eq!(logged_losses(&b), logged_losses(&a));
     // (serde_json's default float parsing is not bit-exact in the last digit.)

@@ -244,6 +244,12 @@ pub fn train(
         if !model.initialised() {
             model.data_init(x.clone(), c.clone());
             log.write(json!({"step": step, "event": "actnorm_init"}))?;
+            // The starting point of the validation curve.
+            if step == 0 && cfg.val_every > 0 && !val_batches.is_empty() {
+                let v = validate(&model, &val_batches, &dev)?;
+                validations.push((0, v));
+                log.write(json!({"step": 0, "val_nll": v}))?;
+            }
         }
         let lr = noam_lr(cfg.lr, cfg.warmup, cfg.lr_floor, step);
         let loss_t = model.loss(x, c);
