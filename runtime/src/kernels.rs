@@ -30,6 +30,15 @@ fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
     sum
 }
 
+/// Half to single precision without branches, so the loop vectorises: the exponent and
+/// mantissa bits moved into f32 position and scaled by 2^112 give every normal and subnormal
+/// half exactly (infinities and NaNs, which export never writes, become large finite values).
+#[inline]
+fn f16_to_f32(h: u16) -> f32 {
+    let magnitude = f32::from_bits(((h & 0x7FFF) as u32) << 13) * f32::from_bits(0x7780_0000);
+    f32::from_bits(magnitude.to_bits() | (((h & 0x8000) as u32) << 16))
+}
+
 /// Dot product of one f16 row with `x`.
 #[inline]
 fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
@@ -37,7 +46,7 @@ fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
     let rows = row.chunks_exact(2 * LANES);
     let xs = x.chunks_exact(LANES);
     let (row_tail, x_tail) = (rows.remainder(), xs.remainder());
-    let h = |b: &[u8]| half::f16::from_bits(u16::from_le_bytes([b[0], b[1]])).to_f32();
+    let h = |b: &[u8]| f16_to_f32(u16::from_le_bytes([b[0], b[1]]));
     for (r, xv) in rows.zip(xs) {
         for l in 0..LANES {
             acc[l] += h(&r[2 * l..2 * l + 2]) * xv[l];
@@ -133,6 +142,20 @@ mod tests {
             o.copy_from_slice(&x.to_le_bytes());
         }
         out
+    }
+
+    #[test]
+    fn f16_conversion_is_exact_for_finite_values() {
+        for bits in 0u16..=0xFFFF {
+            let want = half::f16::from_bits(bits);
+            if want.is_finite() {
+                assert_eq!(
+                    f16_to_f32(bits).to_bits(),
+                    want.to_f32().to_bits(),
+                    "{bits:#06x}"
+                );
+            }
+        }
     }
 
     #[test]
