@@ -3,8 +3,11 @@
 //!
 //! As in the reference: ActNorm bias 0 / logs 0 (replaced by the data-dependent init on the
 //! first batch), the 1x1 map from the LU decomposition (partial pivoting) of the Q of a
-//! random normal matrix, the RNN weights and biases U(-1/sqrt(H), 1/sqrt(H)) (PyTorch's
-//! LSTM/GRU default) and the final linear layer zero.
+//! random normal matrix, the recurrent weights and biases U(-1/sqrt(H), 1/sqrt(H)) (PyTorch's
+//! LSTM/GRU default) and the final linear layer zero. One deliberate difference: the input
+//! weights are U(-1/sqrt(in), 1/sqrt(in)) (fan-in). With PyTorch's bound the 949-wide first
+//! layer starts with gate pre-activations of standard deviation ~2 (saturated), which made
+//! the speech-conditioned model learn more slowly than one with the control zeroed.
 
 use stylegestures_runtime::rng::Pcg32;
 
@@ -27,11 +30,12 @@ pub fn init_params(
     let z2 = d - z1;
     let bound = 1.0 / (h as f32).sqrt();
     let mut spare = None;
-    let uni = |rng: &mut Pcg32, n: usize| -> Vec<f32> {
+    let uni_bound = |rng: &mut Pcg32, n: usize, bound: f32| -> Vec<f32> {
         (0..n)
             .map(|_| (2.0 * rng.uniform() - 1.0) * bound)
             .collect()
     };
+    let uni = |rng: &mut Pcg32, n: usize| uni_bound(rng, n, bound);
     let mut steps = Vec::with_capacity(cfg.k);
     for _ in 0..cfg.k {
         let a: Vec<f64> = (0..d * d).map(|_| rng.normal(&mut spare) as f64).collect();
@@ -50,7 +54,7 @@ pub fn init_params(
         for layer in 0..2 {
             let d_in = if layer == 0 { z1 + cond } else { h };
             layers.push(RnnParams {
-                w_ih: uni(rng, gates * h * d_in),
+                w_ih: uni_bound(rng, gates * h * d_in, 1.0 / (d_in as f32).sqrt()),
                 w_hh: uni(rng, gates * h * h),
                 b_ih: uni(rng, gates * h),
                 b_hh: uni(rng, gates * h),
