@@ -7,6 +7,20 @@ use std::path::{Path, PathBuf};
 use stylegestures::audio::{read_wav, Audio};
 use stylegestures::npyio::{read_npy, write_npy};
 
+/// `import-torch` of the fixture model in `model_dir` to `blob`.
+fn import_via_cli(model_dir: &Path, blob: &Path) {
+    run_ok(
+        exe()
+            .arg("import-torch")
+            .arg(model_dir.join("state_dict.pth"))
+            .arg("--hparams")
+            .arg(model_dir.join("config.json"))
+            .arg("-o")
+            .arg(blob)
+            .args(["--sample-rate", "16000"]),
+    );
+}
+
 fn bvh_frames(path: &Path) -> usize {
     let text = std::fs::read_to_string(path).unwrap();
     let bvh = stylegestures::bvh::Bvh::parse(&text).unwrap();
@@ -176,16 +190,7 @@ fn import_then_raw_synth_reproduces_reference() {
     for name in ["small_lstm", "small_gru"] {
         let m = model_dir(name);
         let blob = dir.path().join(format!("{name}.sgw"));
-        run_ok(
-            exe()
-                .arg("import-torch")
-                .arg(m.join("state_dict.pth"))
-                .arg("--hparams")
-                .arg(m.join("config.json"))
-                .arg("-o")
-                .arg(&blob)
-                .args(["--sample-rate", "16000"]),
-        );
+        import_via_cli(&m, &blob);
         let fx = npz(name, "fixture_b_reverse.npz");
         for b in 0..2 {
             let c = dir.path().join("c.npy");
@@ -265,15 +270,7 @@ fn nll_command_matches_reference() {
     let dir = tempfile::tempdir().unwrap();
     let m = model_dir("small_gru");
     let blob = dir.path().join("m.sgw");
-    run_ok(
-        exe()
-            .arg("import-torch")
-            .arg(m.join("state_dict.pth"))
-            .arg("--hparams")
-            .arg(m.join("config.json"))
-            .arg("-o")
-            .arg(&blob),
-    );
+    import_via_cli(&m, &blob);
     let fx = npz("small_gru", "fixture_a_forward.npz");
     let (x, c) = (dir.path().join("x.npy"), dir.path().join("c.npy"));
     write_npy(&x, &fx["x"].shape, &fx["x"].data).unwrap();
