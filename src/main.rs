@@ -165,6 +165,10 @@ enum Command {
         /// Use the procedural speech-like audio even where espeak-ng is installed.
         #[arg(long)]
         procedural: bool,
+        /// White noise (degrees, standard deviation) on every rotation channel, like the
+        /// jitter of motion capture.
+        #[arg(long, default_value_t = stylegestures::demo::DEFAULT_POSE_NOISE_DEG)]
+        pose_noise_deg: f64,
     },
     /// Per-frame latency, real-time factor, arena and weight bytes of a model.
     Bench {
@@ -339,6 +343,7 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             sample_rate,
             procedural,
+            pose_noise_deg,
         } => {
             let opts = stylegestures::demo::DemoOptions {
                 files,
@@ -346,6 +351,7 @@ fn run(cli: Cli) -> Result<()> {
                 seed,
                 sample_rate,
                 force_procedural: procedural,
+                pose_noise_deg,
             };
             let r = stylegestures::demo::make_demo_data(&dir, &opts)?;
             eprintln!(

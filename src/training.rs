@@ -195,6 +195,7 @@ pub fn run_training(
         lookahead: cfg.lookahead,
         window: cfg.window + cfg.seqlen + cfg.lookahead,
         pose_dropout: cfg.pose_dropout as f32,
+        control_gain: cfg.control_gain as f32,
         ..DatasetConfig::default()
     };
     let ds = Dataset::load(data_dir, &ds_cfg)?;

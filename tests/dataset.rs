@@ -312,6 +312,44 @@ fn standardisation_uses_training_files_only() {
 }
 
 #[test]
+fn control_gain_scales_the_standardised_control_through_the_scaler() {
+    let (d, c) = (3, 2);
+    let train = vec![coded("a", 150, d, c), coded("b", 130, d, c)];
+    let plain =
+        Dataset::from_sequences(DatasetConfig::default(), names(d), c, train.clone(), vec![])
+            .unwrap();
+    let gain = 0.1;
+    let cfg = DatasetConfig {
+        control_gain: gain,
+        ..Default::default()
+    };
+    let damped = Dataset::from_sequences(cfg, names(d), c, train, vec![]).unwrap();
+    // Same means, std divided by the gain: the exported scaler alone carries the gain.
+    assert_eq!(plain.scalers.control_mean, damped.scalers.control_mean);
+    assert_eq!(plain.scalers.pose_std, damped.scalers.pose_std);
+    for k in 0..c {
+        let want = plain.scalers.control_std[k] / gain;
+        assert!((damped.scalers.control_std[k] - want).abs() <= 1e-5 * want);
+    }
+    // Every standardised control value is the plain one times the gain; poses untouched.
+    for (p, q) in plain.train.iter().zip(&damped.train) {
+        assert_eq!(p.pose, q.pose);
+        for (x, y) in p.control.iter().zip(&q.control) {
+            assert!((x * gain - y).abs() <= 1e-5 * x.abs().max(1.0), "{x} {y}");
+        }
+    }
+    for bad in [0.0, -1.0, f32::NAN] {
+        let cfg = DatasetConfig {
+            control_gain: bad,
+            ..Default::default()
+        };
+        let e = Dataset::from_sequences(cfg, names(d), c, vec![coded("a", 150, d, c)], vec![])
+            .unwrap_err();
+        assert!(e.to_string().contains("control gain"), "{e}");
+    }
+}
+
+#[test]
 fn window_counts() {
     let (d, c) = (3, 2);
     let lens = [119usize, 120, 179, 180, 301, 0];

@@ -22,6 +22,9 @@ fn opts(seed: u64, force_procedural: bool) -> DemoOptions {
         seed,
         sample_rate: 16000,
         force_procedural,
+        // The motion checks below are on the generated gestures; the capture noise has its
+        // own test.
+        pose_noise_deg: 0.0,
     }
 }
 
@@ -293,6 +296,83 @@ fn run_mode(force_procedural: bool) {
             assert!(!n.starts_with('.'), "left over {n}");
         }
     }
+}
+
+#[test]
+fn capture_noise_is_white_with_the_requested_sigma_and_nothing_else_changes() {
+    let clean_dir = tempfile::tempdir().expect("tmp");
+    let noisy_dir = tempfile::tempdir().expect("tmp");
+    let base = DemoOptions {
+        files: 1,
+        seconds_per_file: 20.0,
+        seed: 11,
+        force_procedural: true,
+        ..DemoOptions::default()
+    };
+    let clean = DemoOptions {
+        pose_noise_deg: 0.0,
+        ..base.clone()
+    };
+    let again_dir = tempfile::tempdir().expect("tmp");
+    make_demo_data(clean_dir.path(), &clean).expect("clean");
+    make_demo_data(noisy_dir.path(), &base).expect("noisy");
+    make_demo_data(again_dir.path(), &base).expect("noisy again");
+    let bvh_bytes = |d: &Path| std::fs::read(d.join("bvh/demo_000.bvh")).expect("bvh");
+    assert_eq!(
+        bvh_bytes(noisy_dir.path()),
+        bvh_bytes(again_dir.path()),
+        "the noise must be reproducible"
+    );
+    let wav = |d: &Path| std::fs::read(d.join("audio/demo_000.wav")).expect("wav");
+    assert_eq!(
+        wav(clean_dir.path()),
+        wav(noisy_dir.path()),
+        "the audio must not change"
+    );
+    let bvh = |d: &Path| Bvh::from_file(d.join("bvh/demo_000.bvh")).expect("bvh");
+    let (a, b) = (bvh(clean_dir.path()), bvh(noisy_dir.path()));
+    assert_eq!(a.frames(), b.frames());
+    let mut rot = vec![false; a.num_channels];
+    for j in &a.joints {
+        for c in j.rotation_columns().into_iter().flatten() {
+            rot[c] = true;
+        }
+    }
+    let (mut n, mut sum, mut sq, mut lag1) = (0.0, 0.0, 0.0, 0.0);
+    for f in 0..a.frames() {
+        for c in 0..a.num_channels {
+            let d = wrap(b.frame(f)[c] - a.frame(f)[c]);
+            if !rot[c] {
+                assert!(
+                    d.abs() < 1e-9,
+                    "frame {f} channel {c}: not a rotation, changed by {d}"
+                );
+                continue;
+            }
+            n += 1.0;
+            sum += d;
+            sq += d * d;
+            if f > 0 {
+                lag1 += d * wrap(b.frame(f - 1)[c] - a.frame(f - 1)[c]);
+            }
+        }
+    }
+    let mean = sum / n;
+    let sd = (sq / n - mean * mean).sqrt();
+    let want = base.pose_noise_deg;
+    assert!(
+        (sd - want).abs() < 0.03 * want,
+        "noise sd {sd} deg, want {want}"
+    );
+    assert!(mean.abs() < 0.01 * want, "noise mean {mean}");
+    // White: neighbouring frames uncorrelated.
+    let r1 = lag1 / n / (sd * sd);
+    assert!(r1.abs() < 0.02, "lag-1 correlation {r1}");
+    let bad = DemoOptions {
+        pose_noise_deg: f64::NAN,
+        ..base
+    };
+    assert!(make_demo_data(tempfile::tempdir().expect("tmp").path(), &bad).is_err());
 }
 
 #[test]

@@ -73,6 +73,11 @@ pub struct DatasetConfig {
     pub mirror: bool,
     /// Probability that a past-pose slot of the conditioning is zeroed in training batches.
     pub pose_dropout: f32,
+    /// The standardised control is multiplied by this (folded into the control scaler, so
+    /// the runtime needs nothing new). Below 1 it damps the many speech inputs of the first
+    /// RNN layer: with Adam, scaling an input by g scales that input's weight steps by g.
+    #[serde(default = "unit_gain")]
+    pub control_gain: f32,
     /// Held-out (validation) file names, used when `DIR/heldout.txt` does not exist. `None`: the
     /// last file alphabetically when there are at least two files; `Some(vec![])`: none.
     pub heldout: Option<Vec<String>>,
@@ -95,6 +100,7 @@ impl Default for DatasetConfig {
             window_step: 60,
             mirror: true,
             pose_dropout: 0.4,
+            control_gain: 1.0,
             heldout: None,
         }
     }
@@ -148,8 +154,15 @@ impl DatasetConfig {
         if !(0.0..=1.0).contains(&self.pose_dropout) {
             bail!("pose dropout {} is not in [0, 1]", self.pose_dropout);
         }
+        if !(self.control_gain.is_finite() && self.control_gain > 0.0) {
+            bail!("control gain {} must be positive", self.control_gain);
+        }
         Ok(())
     }
+}
+
+fn unit_gain() -> f32 {
+    1.0
 }
 
 /// Per-feature standardisation: `standardised = (raw - mean) / std`.
@@ -359,7 +372,11 @@ impl Dataset {
             bail!("the training sequences have no frames");
         }
         let (pose_mean, pose_std, const_pose) = fit(train.iter().map(|s| &s.pose[..]), d);
-        let (control_mean, control_std, const_ctrl) = fit(train.iter().map(|s| &s.control[..]), c);
+        let (control_mean, mut control_std, const_ctrl) =
+            fit(train.iter().map(|s| &s.control[..]), c);
+        for sd in &mut control_std {
+            *sd = (*sd as f64 / config.control_gain as f64) as f32;
+        }
         for s in train.iter_mut().chain(valid.iter_mut()) {
             standardise(&mut s.pose, &pose_mean, &pose_std);
             standardise(&mut s.control, &control_mean, &control_std);

@@ -518,6 +518,26 @@ pub fn generate(
     Ok((bvh, gestures))
 }
 
+/// Adds white Gaussian noise of `sigma_deg` to every rotation channel of every frame (the
+/// jitter of a motion-capture solve), from its own random stream.
+pub fn add_measurement_noise(bvh: &mut Bvh, sigma_deg: f64, rng: &mut Pcg32) {
+    if sigma_deg <= 0.0 || bvh.num_channels == 0 {
+        return;
+    }
+    let cols: Vec<usize> = (0..bvh.joints.len())
+        .filter_map(|j| bvh.joints[j].rotation_columns())
+        .flatten()
+        .collect();
+    let mut spare = None;
+    for row in bvh.motion.chunks_mut(bvh.num_channels) {
+        for &c in &cols {
+            if let Some(v) = row.get_mut(c) {
+                *v += sigma_deg * rng.normal(&mut spare) as f64;
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

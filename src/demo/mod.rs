@@ -14,13 +14,14 @@
 //! 3. analyses the mix at 60 fps (loudness and onsets, [`analysis`]) and generates the motion
 //!    on the GENEA upper-body skeleton ([`gesture`]): per phrase a random choice of hand(s),
 //!    stroke shape and ready pose, beat strokes at onsets with loudness-dependent amplitude,
-//!    idle sway and hands at rest in pauses;
+//!    idle sway and hands at rest in pauses, and white capture noise on every rotation
+//!    channel ([`DemoOptions::pose_noise_deg`]);
 //! 4. writes `audio/NAME.wav` (16-bit mono), `bvh/NAME.bvh` (60 fps), and for the set
 //!    `heldout.txt`, `manifest.json` (the ground truth: phrases, voices, hands, shapes,
 //!    strokes) and `README.md`.
 //!
 //! Everything random comes from [`Pcg32`] seeded from the seed and the file index (separate
-//! streams for the phrase plan, the noise and the gestures), so a seed gives the same files bit
+//! streams for the phrase plan, the audio noise, the gestures and the capture noise), so a seed gives the same files bit
 //! for bit, given the same espeak-ng version.
 
 pub mod analysis;
@@ -61,6 +62,11 @@ pub struct DemoOptions {
     pub sample_rate: u32,
     /// Use the procedural speech even where espeak-ng is installed.
     pub force_procedural: bool,
+    /// Standard deviation (degrees) of the white "measurement" noise added to every rotation
+    /// channel of every frame, as motion capture has (default 0.25). Without it the idle
+    /// channels are exact sines that a flow can predict to arbitrary precision, and training
+    /// spends its steps on that instead of on the speech-driven strokes.
+    pub pose_noise_deg: f64,
 }
 
 impl Default for DemoOptions {
@@ -71,9 +77,13 @@ impl Default for DemoOptions {
             seed: 1,
             sample_rate: 16000,
             force_procedural: false,
+            pose_noise_deg: DEFAULT_POSE_NOISE_DEG,
         }
     }
 }
+
+/// Default [`DemoOptions::pose_noise_deg`].
+pub const DEFAULT_POSE_NOISE_DEG: f64 = 0.25;
 
 /// What [`make_demo_data`] wrote.
 #[derive(Clone, Debug, PartialEq)]
@@ -292,6 +302,9 @@ fn make_file(ctx: &Ctx, i: usize) -> FileResult {
     };
     let (bvh, gestures) =
         gesture::generate(&ctx.skel, &times, &track, FPS, frames, &mut gesture_rng)?;
+    let mut bvh = bvh;
+    let mut capture_rng = Pcg32::new(stream_seed(opts.seed, i, 3));
+    gesture::add_measurement_noise(&mut bvh, opts.pose_noise_deg, &mut capture_rng);
 
     // 4. Files.
     let wav_path = ctx.audio_dir.join(format!("{name}.wav"));
@@ -368,6 +381,12 @@ pub fn make_demo_data(dir: &Path, opts: &DemoOptions) -> Result<DemoReport> {
         bail!(
             "make-demo-data: sample rate must be between 8000 and 192000 Hz, got {}",
             opts.sample_rate
+        );
+    }
+    if !(opts.pose_noise_deg.is_finite() && (0.0..=10.0).contains(&opts.pose_noise_deg)) {
+        bail!(
+            "make-demo-data: pose noise must be between 0 and 10 degrees, got {}",
+            opts.pose_noise_deg
         );
     }
     let audio_dir = dir.join("audio");
@@ -630,6 +649,9 @@ Offsets from the skeleton's neutral pose (arms down):\n\
    in shoulders and chest, and a slight forward lean while speaking. In pauses this idle motion\n\
    is all that moves; the hands rest.\n\
 6. Arm angles are soft-limited to +-85 deg of neutral.\n\
+7. Capture noise: white Gaussian noise of {noise} deg (standard deviation) on every rotation\n\
+   channel of every frame, as a motion-capture solve has (the idle channels would otherwise be\n\
+   exact sines, predictable to any precision).\n\
 \n\
 Same seed, same files, bit for bit (given the same espeak-ng version).\n",
         seed = opts.seed,
@@ -639,5 +661,6 @@ Same seed, same files, bit for bit (given the same espeak-ng version).\n",
         nheld = heldout.len(),
         held = heldout.join(", "),
         nsent = speech::SENTENCES.len(),
+        noise = opts.pose_noise_deg,
     )
 }

@@ -50,6 +50,9 @@ pub struct TrainConfig {
     pub window: usize,
     /// Probability of zeroing each past-pose slot of the conditioning (per slot and frame).
     pub pose_dropout: f64,
+    /// Multiplies the standardised speech features (folded into the exported scalers); below 1
+    /// it slows the first layer's learning from the many speech inputs (see README).
+    pub control_gain: f64,
     // optimisation
     /// Total optimisation steps.
     pub steps: u64,
@@ -95,6 +98,7 @@ impl Default for TrainConfig {
             batch_size: 80,
             window: 95,
             pose_dropout: 0.4,
+            control_gain: 1.0,
             steps: 80_000,
             lr: 1.5e-3,
             warmup: 3000,
@@ -220,6 +224,10 @@ impl TrainConfig {
             "pose_dropout must be in [0, 1)"
         );
         anyhow::ensure!(self.lr > 0.0 && self.lr.is_finite(), "lr must be positive");
+        anyhow::ensure!(
+            self.control_gain > 0.0 && self.control_gain.is_finite(),
+            "control_gain must be positive"
+        );
         anyhow::ensure!(self.lr_floor >= 0.0, "lr_floor must not be negative");
         anyhow::ensure!(self.eps > 0.0, "eps must be positive");
         anyhow::ensure!(
