@@ -138,6 +138,26 @@ enum Command {
         /// Ablation: replace the speech features by zeros.
         #[arg(long)]
         zero_control: bool,
+        /// Override the config's device: cpu (burn flex, one thread) or wgpu (GPU; needs a
+        /// build with `--features wgpu`).
+        #[arg(long, value_enum)]
+        device: Option<stylegestures::train::TrainDevice>,
+    },
+    /// Held-out NLL (bits per frame) of a run's latest checkpoint on its data set's held-out
+    /// files, prepared as in training; prints JSON.
+    #[cfg(feature = "train")]
+    HeldoutNll {
+        run: PathBuf,
+        /// The data folder the run was trained on.
+        #[arg(long)]
+        data: PathBuf,
+        /// Mask the past poses as in training (the reference's 0.4), instead of scoring with
+        /// every past pose visible.
+        #[arg(long, default_value_t = 0.0)]
+        pose_dropout: f64,
+        /// Seed of the dropout masks (the same seed gives two runs the same masks).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
     },
     /// Export a training run's latest checkpoint as a weight blob.
     #[cfg(feature = "train")]
@@ -311,11 +331,16 @@ fn run(cli: Cli) -> Result<()> {
             resume,
             steps,
             zero_control,
+            device,
         } => {
-            let cfg = match &config {
+            let mut cfg = match &config {
                 Some(p) => stylegestures::train::TrainConfig::from_file(p)?,
                 None => stylegestures::train::TrainConfig::default(),
             };
+            if let Some(d) = device {
+                cfg.device = d;
+                cfg.validate()?;
+            }
             let opts = stylegestures::training::TrainOptions {
                 resume,
                 zero_control,
@@ -329,6 +354,16 @@ fn run(cli: Cli) -> Result<()> {
                 s.steps_per_s,
                 out.display()
             );
+        }
+        #[cfg(feature = "train")]
+        Command::HeldoutNll {
+            run,
+            data,
+            pose_dropout,
+            seed,
+        } => {
+            let r = stylegestures::training::heldout_nll(&run, &data, pose_dropout, seed)?;
+            println!("{}", serde_json::to_string(&r)?);
         }
         #[cfg(feature = "train")]
         Command::Export { run, output, quant } => {

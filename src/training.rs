@@ -170,6 +170,61 @@ impl RunData {
     }
 }
 
+/// Held-out NLL of a run's latest checkpoint.
+#[derive(Debug, Clone, Serialize)]
+pub struct HeldoutNll {
+    /// Mean over the held-out windows, bits per frame.
+    pub nll: f64,
+    pub windows: usize,
+    pub pose_dropout: f64,
+    pub zero_control: bool,
+}
+
+/// The mean NLL (bits per frame) of the run's latest checkpoint on the held-out windows of
+/// `data_dir`, prepared exactly as in training (the run's dataset settings, scalers and
+/// `zero_control`). With `pose_dropout > 0` the past-pose slots are masked as in training,
+/// from a PCG32 seeded with `seed`: the masks depend only on the seed and the window list, so
+/// two runs on the same data are scored on the same masks.
+pub fn heldout_nll(
+    run_dir: &Path,
+    data_dir: &Path,
+    pose_dropout: f64,
+    seed: u64,
+) -> Result<HeldoutNll> {
+    anyhow::ensure!(
+        (0.0..1.0).contains(&pose_dropout),
+        "pose dropout {pose_dropout} is not in [0, 1)"
+    );
+    let run = RunData::load(run_dir)?;
+    let (params, cfg) = crate::train::load_run_params(run_dir)?;
+    let ds = Dataset::load(data_dir, &run.dataset)?;
+    if ds.scalers != run.scalers {
+        bail!(
+            "{}: not the data this run was trained on (different scalers)",
+            data_dir.display()
+        );
+    }
+    let source = DatasetSource {
+        dataset: &ds,
+        zero_control: run.zero_control,
+    };
+    let mut rng = Pcg32::new(seed);
+    let (mut sum, mut n) = (0.0, 0usize);
+    for mut b in source.validation_batches(cfg.batch_size) {
+        crate::train::apply_pose_dropout(&mut b, cfg.seqlen, pose_dropout, &mut rng);
+        let nll = crate::train::nll_of_params(&params, &b.x, &b.cond, b.batch, b.frames);
+        sum += nll.iter().sum::<f64>();
+        n += nll.len();
+    }
+    anyhow::ensure!(n > 0, "{}: no held-out windows", data_dir.display());
+    Ok(HeldoutNll {
+        nll: sum / n as f64,
+        windows: n,
+        pose_dropout,
+        zero_control: run.zero_control,
+    })
+}
+
 /// Options of `stylegestures train` beyond the config file.
 #[derive(Debug, Clone, Default)]
 pub struct TrainOptions {

@@ -1,7 +1,6 @@
 //! The bundled default model responds to speech: given real speech with pauses of a few
-//! seconds, its arms move clearly more during speech than in the pauses. Checked on the
-//! flow's mode (temperature 0): at temperature 1 the small model's sampling noise is still as
-//! large as the speech-driven motion (see README, "The bundled model").
+//! seconds, its arms move clearly more during speech than in the pauses, both at the flow's
+//! mode (temperature 0) and when sampling (temperature 1; see README, "The bundled model").
 
 use std::path::Path;
 use stylegestures::audio::{read_wav, Audio};
@@ -50,6 +49,30 @@ fn speech_with_pauses() -> (Audio, Vec<Option<bool>>) {
     )
 }
 
+/// Mean arm displacement over `lag` frames during speech, divided by the same in the pauses.
+fn speech_pause_ratio(
+    f: &[f32],
+    d: usize,
+    arm: &[usize],
+    labels: &[Option<bool>],
+    lag: usize,
+) -> f64 {
+    let frames = (f.len() / d).min(labels.len());
+    let (mut speech, mut pause) = ((0.0, 0), (0.0, 0));
+    for t in lag..frames {
+        let motion: f32 = arm
+            .iter()
+            .map(|&j| (f[t * d + j] - f[(t - lag) * d + j]).abs())
+            .sum();
+        match labels[t] {
+            Some(true) => speech = (speech.0 + motion as f64, speech.1 + 1),
+            Some(false) => pause = (pause.0 + motion as f64, pause.1 + 1),
+            None => {}
+        }
+    }
+    (speech.0 / speech.1 as f64) / (pause.0 / pause.1 as f64)
+}
+
 #[test]
 fn arms_move_more_in_speech_than_in_pauses() {
     let m = model(DEFAULT_MODEL).unwrap();
@@ -67,29 +90,29 @@ fn arms_move_more_in_speech_than_in_pauses() {
     );
     let (audio, labels) = speech_with_pauses();
     let d = m.sizes().pose;
-    let mut ratios = Vec::new();
-    for temperature in [0.0, 1.0] {
-        let poses = synth_audio(&m, &audio, 0, temperature).unwrap();
-        let f = &poses.features;
-        let (mut speech, mut pause) = ((0.0, 0), (0.0, 0));
-        for t in 1..poses.frames().min(labels.len()) {
-            let motion: f32 = arm
-                .iter()
-                .map(|&j| (f[t * d + j] - f[(t - 1) * d + j]).abs())
-                .sum();
-            match labels[t] {
-                Some(true) => speech = (speech.0 + motion as f64, speech.1 + 1),
-                Some(false) => pause = (pause.0 + motion as f64, pause.1 + 1),
-                None => {}
-            }
-        }
-        let ratio = (speech.0 / speech.1 as f64) / (pause.0 / pause.1 as f64);
-        eprintln!("temperature {temperature}: arm motion speech / pause = {ratio:.2}");
-        ratios.push(ratio);
-    }
+    // The mode (temperature 0), frame to frame.
+    let mode = synth_audio(&m, &audio, 0, 0.0).unwrap();
+    let mode_ratio = speech_pause_ratio(&mode.features, d, &arm, &labels, 1);
+    // Samples (temperature 1), three seeds: displacement over 0.25 s, because the sampled
+    // frame-to-frame jitter (the data's capture noise, which the model learnt) is the same in
+    // speech and in pauses.
+    let sampled: Vec<f64> = (0..3)
+        .map(|seed| {
+            let p = synth_audio(&m, &audio, seed, 1.0).unwrap();
+            speech_pause_ratio(&p.features, d, &arm, &labels, 5)
+        })
+        .collect();
+    let sampled_mean = sampled.iter().sum::<f64>() / sampled.len() as f64;
+    eprintln!(
+        "arm motion speech / pause: mode {mode_ratio:.2}; sampled (0.25 s) {sampled:.2?}, \
+         mean {sampled_mean:.2}"
+    );
     assert!(
-        ratios[0] > 1.5,
-        "at the mode, arms should move clearly more during speech (ratio {:.2})",
-        ratios[0]
+        mode_ratio > 3.0,
+        "at the mode, arms should move clearly more during speech (ratio {mode_ratio:.2})"
+    );
+    assert!(
+        sampled_mean > 1.3,
+        "sampled motion should move the arms more during speech (ratios {sampled:.2?})"
     );
 }

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use stylegestures::train::{optim::noam_lr, Cell, PriorKind, TrainConfig};
+use stylegestures::train::{optim::noam_lr, Cell, PriorKind, TrainConfig, TrainDevice};
 
 fn dir(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -59,6 +59,23 @@ fn toml_round_trip_and_partial_files() {
         (c.k, c.effective_clip_norm(), c.effective_clip_value()),
         (3, None, Some(5.0))
     );
+}
+
+#[test]
+fn control_gain_and_device_keys() {
+    let c = TrainConfig::from_toml_str("control_gain = 0.3\ndevice = \"cpu\"\n").unwrap();
+    assert_eq!((c.control_gain, c.device), (0.3, TrainDevice::Cpu));
+    assert_eq!(TrainConfig::default().control_gain, 1.0);
+    let e = TrainConfig::from_toml_str("control_gain = 0.0\n").unwrap_err();
+    assert!(format!("{e:#}").contains("control_gain"), "{e:#}");
+    let gpu = TrainConfig::from_toml_str("device = \"wgpu\"\n");
+    if cfg!(feature = "wgpu") {
+        assert_eq!(gpu.unwrap().device, TrainDevice::Wgpu);
+    } else {
+        let e = gpu.unwrap_err();
+        assert!(format!("{e:#}").contains("--features wgpu"), "{e:#}");
+    }
+    assert!(TrainConfig::from_toml_str("device = \"tpu\"\n").is_err());
 }
 
 #[test]

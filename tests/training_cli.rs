@@ -152,4 +152,42 @@ fn demo_data_train_export_synth() {
     for (a, bb) in from_ckpt.iter().zip(&from_blob) {
         assert!(((a - bb) / bb).abs() < 1e-4, "checkpoint {a} vs blob {bb}");
     }
+
+    // heldout-nll without dropout is the validation nll the run logged at its last step; with
+    // dropout it differs, and the same seed gives the same masks.
+    let log = std::fs::read_to_string(run.join("log.jsonl")).unwrap();
+    let last_val = log
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|v| v["step"] == 6)
+        .find_map(|v| v["val_nll"].as_f64())
+        .expect("validation at step 6");
+    let heldout = |extra: &[&str]| -> f64 {
+        let s = run_ok(
+            exe()
+                .arg("heldout-nll")
+                .arg(&run)
+                .arg("--data")
+                .arg(&data)
+                .args(extra),
+        );
+        let v: serde_json::Value = serde_json::from_str(&s).unwrap();
+        v["nll"].as_f64().unwrap()
+    };
+    let plain = heldout(&[]);
+    assert!(
+        ((plain - last_val) / last_val).abs() < 1e-5,
+        "heldout-nll {plain} vs logged {last_val}"
+    );
+    let masked = heldout(&["--pose-dropout", "0.4", "--seed", "5"]);
+    assert!(masked.is_finite() && (masked - plain).abs() > 1e-6 * plain.abs());
+    assert_eq!(masked, heldout(&["--pose-dropout", "0.4", "--seed", "5"]));
+    let bad = exe()
+        .arg("heldout-nll")
+        .arg(&run)
+        .arg("--data")
+        .arg(dir.path().join("nowhere"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
 }

@@ -25,6 +25,16 @@ pub enum PriorKind {
     StudentT,
 }
 
+/// Where the training runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum TrainDevice {
+    /// burn's `flex` CPU backend, one thread (bit-exact resume).
+    Cpu,
+    /// burn's wgpu GPU backend (needs a build with `--features wgpu`).
+    Wgpu,
+}
+
 /// Everything a training run needs. Defaults are the GENEA 2020 StyleGestures entry.
 /// Every field is optional in TOML; unknown keys are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -83,6 +93,9 @@ pub struct TrainConfig {
     pub overwrite: bool,
     /// Show the progress bar.
     pub progress: bool,
+    /// `"cpu"` (default) or `"wgpu"`. Not part of the model: a run may be resumed on the
+    /// other device (then not bit for bit).
+    pub device: TrainDevice,
 }
 
 impl Default for TrainConfig {
@@ -115,6 +128,7 @@ impl Default for TrainConfig {
             sample_every: 40_000,
             overwrite: false,
             progress: true,
+            device: TrainDevice::Cpu,
         }
     }
 }
@@ -233,6 +247,11 @@ impl TrainConfig {
         anyhow::ensure!(
             (0.0..1.0).contains(&self.beta1) && (0.0..1.0).contains(&self.beta2),
             "betas must be in [0, 1)"
+        );
+        anyhow::ensure!(
+            self.device != TrainDevice::Wgpu || cfg!(feature = "wgpu"),
+            "device = \"wgpu\" needs a build with the wgpu feature \
+             (cargo build --release --features wgpu)"
         );
         if self.prior == PriorKind::StudentT {
             anyhow::ensure!(

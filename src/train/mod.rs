@@ -17,7 +17,9 @@ pub mod model;
 pub mod optim;
 pub mod run;
 
-pub use config::{Cell, PriorKind, TrainConfig};
-pub use data::{BatchSource, RandomSource, TrainBatch};
+pub use config::{Cell, PriorKind, TrainConfig, TrainDevice};
+pub use data::{apply_pose_dropout, BatchSource, RandomSource, TrainBatch};
 pub use model::TrainFlow;
-pub use run::{bench_train_steps, load_run_params, nll_of_params, train, TrainSummary};
+pub use run::{
+    bench_train_steps, load_run_params, nll_of_params, train, train_device, TrainSummary,
+};

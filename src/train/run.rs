@@ -12,7 +12,7 @@ use serde_json::json;
 use stylegestures_runtime::rng::Pcg32;
 
 use super::checkpoint::{load_optimizer, optimizer_bytes, Checkpoint, CHECKPOINT_FILE};
-use super::config::TrainConfig;
+use super::config::{TrainConfig, TrainDevice};
 use super::data::{apply_pose_dropout, BatchSource, RandomSource, TrainBatch};
 use super::init::init_params;
 use super::model::{read, TrainFlow};
@@ -37,9 +37,22 @@ pub struct TrainSummary {
     pub steps_per_s: f64,
 }
 
-/// The CPU device used for training (burn's `flex` backend).
+/// The CPU device (burn's `flex` backend): likelihoods, the benchmark, and training by default.
 pub fn device() -> Device {
     Device::flex()
+}
+
+/// The device a run trains on.
+pub fn train_device(kind: TrainDevice) -> Result<Device> {
+    match kind {
+        TrainDevice::Cpu => Ok(device()),
+        #[cfg(feature = "wgpu")]
+        TrainDevice::Wgpu => Ok(Device::wgpu(Default::default())),
+        #[cfg(not(feature = "wgpu"))]
+        TrainDevice::Wgpu => {
+            bail!("this build has no GPU backend: rebuild with `cargo build --release --features wgpu`")
+        }
+    }
 }
 
 fn checkpoint_path(run_dir: &Path) -> std::path::PathBuf {
@@ -162,7 +175,7 @@ pub fn train(
             ckpt_path.display()
         );
     }
-    let dev = device().autodiff();
+    let dev = train_device(cfg.device)?.autodiff();
     let pose_dim = source.pose_dim();
     let control_dim = source.control_dim();
 
