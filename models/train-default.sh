@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# Reproduces models/default.sgw: synthetic demo data, training, int8 export.
+# Reproduces models/default.sgw: synthetic demo data, training, int8 export (the same weights
+# given espeak-ng 1.51; the blob's notes name the data folder, which was data/demo for the
+# committed file).
 # About an hour on 2 CPU cores (3000 steps at ~1.2 s). Needs espeak-ng (Debian package
 # `espeak-ng`). STEPS overrides the number of steps; ABLATION=1 also trains the same model
 # with the speech zeroed (runs/default-zero-control), for the comparison in the README.
