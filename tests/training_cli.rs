@@ -17,6 +17,19 @@ fn tiny_config(dir: &Path, steps: u64) -> std::path::PathBuf {
     p
 }
 
+/// `stylegestures train --data DATA --out RUN --config CFG`.
+fn train_cmd(data: &Path, run: &Path, cfg: &Path) -> std::process::Command {
+    let mut c = exe();
+    c.arg("train")
+        .arg("--data")
+        .arg(data)
+        .arg("--out")
+        .arg(run)
+        .arg("--config")
+        .arg(cfg);
+    c
+}
+
 #[test]
 fn demo_data_train_export_synth() {
     let dir = tempfile::tempdir().unwrap();
@@ -30,16 +43,7 @@ fn demo_data_train_export_synth() {
     ]));
     let cfg = tiny_config(dir.path(), 4);
     let run = dir.path().join("run");
-    run_ok(
-        exe()
-            .arg("train")
-            .arg("--data")
-            .arg(&data)
-            .arg("--out")
-            .arg(&run)
-            .arg("--config")
-            .arg(&cfg),
-    );
+    run_ok(&mut train_cmd(&data, &run, &cfg));
     assert!(run.join("checkpoint.sgtrain").exists() && run.join("data.json").exists());
     assert!(
         run.join("samples/step_0000004.bvh").exists(),
@@ -51,30 +55,11 @@ fn demo_data_train_export_synth() {
         "validation nll is logged"
     );
     // A second train without --resume refuses to clobber the run.
-    let again = exe()
-        .arg("train")
-        .arg("--data")
-        .arg(&data)
-        .arg("--out")
-        .arg(&run)
-        .arg("--config")
-        .arg(&cfg)
-        .output()
-        .unwrap();
+    let again = train_cmd(&data, &run, &cfg).output().unwrap();
     assert!(!again.status.success());
     // Resume to 6 steps.
     let cfg6 = tiny_config(dir.path(), 6);
-    run_ok(
-        exe()
-            .arg("train")
-            .arg("--data")
-            .arg(&data)
-            .arg("--out")
-            .arg(&run)
-            .arg("--config")
-            .arg(&cfg6)
-            .arg("--resume"),
-    );
+    run_ok(train_cmd(&data, &run, &cfg6).arg("--resume"));
 
     let blob = dir.path().join("m.sgw");
     run_ok(
