@@ -209,17 +209,15 @@ pub fn heldout_nll(
         zero_control: run.zero_control,
     };
     let mut rng = Pcg32::new(seed);
-    let (mut sum, mut n) = (0.0, 0usize);
-    for mut b in source.validation_batches(cfg.batch_size) {
-        crate::train::apply_pose_dropout(&mut b, cfg.seqlen, pose_dropout, &mut rng);
-        let nll = crate::train::nll_of_params(&params, &b.x, &b.cond, b.batch, b.frames);
-        sum += nll.iter().sum::<f64>();
-        n += nll.len();
+    let mut batches = source.validation_batches(cfg.batch_size);
+    for b in &mut batches {
+        crate::train::apply_pose_dropout(b, cfg.seqlen, pose_dropout, &mut rng);
     }
-    anyhow::ensure!(n > 0, "{}: no held-out windows", data_dir.display());
+    let nll = crate::train::mean_nll_of_batches(&params, &batches)
+        .with_context(|| format!("{}: held-out files", data_dir.display()))?;
     Ok(HeldoutNll {
-        nll: sum / n as f64,
-        windows: n,
+        nll,
+        windows: batches.iter().map(|b| b.batch).sum(),
         pose_dropout,
         zero_control: run.zero_control,
     })

@@ -300,9 +300,8 @@ fn make_file(ctx: &Ctx, i: usize) -> FileResult {
         strength: &strength,
         noise_db,
     };
-    let (bvh, gestures) =
+    let (mut bvh, gestures) =
         gesture::generate(&ctx.skel, &times, &track, FPS, frames, &mut gesture_rng)?;
-    let mut bvh = bvh;
     let mut capture_rng = Pcg32::new(stream_seed(opts.seed, i, 3));
     gesture::add_measurement_noise(&mut bvh, opts.pose_noise_deg, &mut capture_rng);
 

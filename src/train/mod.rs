@@ -21,5 +21,6 @@ pub use config::{Cell, PriorKind, TrainConfig, TrainDevice};
 pub use data::{apply_pose_dropout, BatchSource, RandomSource, TrainBatch};
 pub use model::TrainFlow;
 pub use run::{
-    bench_train_steps, load_run_params, nll_of_params, train, train_device, TrainSummary,
+    bench_train_steps, load_run_params, mean_nll_of_batches, nll_of_params, train, train_device,
+    TrainSummary,
 };

@@ -348,6 +348,14 @@ pub fn nll_of_params(params: &FlowParams, x: &[f32], cond: &[f32], b: usize, t: 
         .collect()
 }
 
+/// Mean NLL (bits per frame) over every sequence of `batches`, computed as a run's validation
+/// is (one model, built once).
+pub fn mean_nll_of_batches(params: &FlowParams, batches: &[TrainBatch]) -> Result<f64> {
+    let dev = device().autodiff();
+    let model = model_from(params, &vec![true; params.steps.len()], &dev);
+    validate(&model, batches, &dev)
+}
+
 /// Seconds per training step (forward, backward, clipping, Adam) on random data with the
 /// model of `cfg` (pose 45, control 27), after one warm-up step.
 pub fn bench_train_steps(
