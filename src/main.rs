@@ -151,12 +151,13 @@ enum Command {
         /// The data folder the run was trained on.
         #[arg(long)]
         data: PathBuf,
-        /// Mask the past poses as in training (the reference's 0.4), instead of scoring with
-        /// every past pose visible.
-        #[arg(long, default_value_t = 0.0)]
-        pose_dropout: f64,
+        /// Probability of masking each past pose, as in training. Default: the run's own
+        /// (0.4 in the GENEA config), which with the default seed reproduces the logged
+        /// `val_nll`; 0 scores with every past pose visible (the logged `val_nll_clean`).
+        #[arg(long)]
+        pose_dropout: Option<f64>,
         /// Seed of the dropout masks (the same seed gives two runs the same masks).
-        #[arg(long, default_value_t = 0)]
+        #[arg(long, default_value_t = stylegestures::train::VALIDATION_MASK_SEED)]
         seed: u64,
     },
     /// Export a training run's latest checkpoint as a weight blob.

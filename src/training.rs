@@ -182,21 +182,25 @@ pub struct HeldoutNll {
 
 /// The mean NLL (bits per frame) of the run's latest checkpoint on the held-out windows of
 /// `data_dir`, prepared exactly as in training (the run's dataset settings, scalers and
-/// `zero_control`). With `pose_dropout > 0` the past-pose slots are masked as in training,
-/// from a PCG32 seeded with `seed`: the masks depend only on the seed and the window list, so
-/// two runs on the same data are scored on the same masks.
+/// `zero_control`). The past-pose slots are masked with probability `pose_dropout` (`None`:
+/// the run's own, as its validation does; `Some(0.0)`: every past pose visible) from a PCG32
+/// seeded with `seed`: the masks depend only on the seed and the window list, so two runs on
+/// the same data are scored on the same masks. With the run's dropout and
+/// [`crate::train::VALIDATION_MASK_SEED`] this is the `val_nll` the run logged; with no
+/// dropout it is the logged `val_nll_clean`.
 pub fn heldout_nll(
     run_dir: &Path,
     data_dir: &Path,
-    pose_dropout: f64,
+    pose_dropout: Option<f64>,
     seed: u64,
 ) -> Result<HeldoutNll> {
+    let run = RunData::load(run_dir)?;
+    let (params, cfg) = crate::train::load_run_params(run_dir)?;
+    let pose_dropout = pose_dropout.unwrap_or(cfg.pose_dropout);
     anyhow::ensure!(
         (0.0..1.0).contains(&pose_dropout),
         "pose dropout {pose_dropout} is not in [0, 1)"
     );
-    let run = RunData::load(run_dir)?;
-    let (params, cfg) = crate::train::load_run_params(run_dir)?;
     let ds = Dataset::load(data_dir, &run.dataset)?;
     if ds.scalers != run.scalers {
         bail!(
@@ -208,11 +212,8 @@ pub fn heldout_nll(
         dataset: &ds,
         zero_control: run.zero_control,
     };
-    let mut rng = Pcg32::new(seed);
     let mut batches = source.validation_batches(cfg.batch_size);
-    for b in &mut batches {
-        crate::train::apply_pose_dropout(b, cfg.seqlen, pose_dropout, &mut rng);
-    }
+    crate::train::mask_validation_batches(&mut batches, cfg.seqlen, pose_dropout, seed);
     let nll = crate::train::mean_nll_of_batches(&params, &batches)
         .with_context(|| format!("{}: held-out files", data_dir.display()))?;
     Ok(HeldoutNll {

@@ -51,6 +51,51 @@ fn logged_losses(dir: &Path) -> Vec<(u64, f64)> {
 }
 
 #[test]
+fn validation_is_masked_and_leaves_training_alone() {
+    let cfg = tiny_cfg();
+    assert!(cfg.pose_dropout > 0.0);
+    let src = source(&cfg);
+    let tmp = tempfile::tempdir().unwrap();
+    let with_val = train(&src, &cfg, &tmp.path().join("v"), false, &mut |_, _| Ok(())).unwrap();
+    let mut quiet = cfg.clone();
+    quiet.val_every = 0;
+    let without = train(&src, &quiet, &tmp.path().join("q"), false, &mut |_, _| {
+        Ok(())
+    })
+    .unwrap();
+    // Validating (and drawing its masks) must not change a single training step.
+    assert_eq!(with_val.losses, without.losses);
+    assert!(without.validations.is_empty());
+    // Masked and clean curves are both there, at the same steps, and differ once training
+    // has started (at step 0 the couplings' zero-initialised output layers ignore the
+    // conditioning, so the two coincide).
+    let steps = |v: &[(u64, f64)]| v.iter().map(|p| p.0).collect::<Vec<_>>();
+    assert_eq!(
+        steps(&with_val.validations),
+        steps(&with_val.validations_clean)
+    );
+    for (m, c) in with_val.validations.iter().zip(&with_val.validations_clean) {
+        assert!(m.1.is_finite() && c.1.is_finite());
+        if m.0 == 0 {
+            assert_eq!(m.1, c.1);
+        } else {
+            assert!(
+                (m.1 - c.1).abs() > 1e-6 * c.1.abs(),
+                "masked {m:?} = clean {c:?}"
+            );
+        }
+    }
+    // Without dropout in training there is nothing to mask: the two coincide.
+    let mut no_drop = cfg.clone();
+    no_drop.pose_dropout = 0.0;
+    let nd = train(&src, &no_drop, &tmp.path().join("n"), false, &mut |_, _| {
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(nd.validations, nd.validations_clean);
+}
+
+#[test]
 fn resume_is_exact() {
     let cfg = tiny_cfg();
     let src = source(&cfg);
@@ -81,6 +126,10 @@ fn resume_is_exact() {
         "resumed losses differ"
     );
     assert_eq!(resumed.validations, full.validations[2..].to_vec());
+    assert_eq!(
+        resumed.validations_clean,
+        full.validations_clean[2..].to_vec()
+    );
     // The log of the resumed run has every step once, with the uninterrupted run's losses.
     assert_eq!(logged_losses(&b), logged_losses(&a));
     // (serde_json's default float parsing is not bit-exact in the last digit.)

@@ -138,15 +138,17 @@ fn demo_data_train_export_synth() {
         assert!(((a - bb) / bb).abs() < 1e-4, "checkpoint {a} vs blob {bb}");
     }
 
-    // heldout-nll without dropout is the validation nll the run logged at its last step; with
-    // dropout it differs, and the same seed gives the same masks.
+    // heldout-nll with its defaults is the (masked) validation nll the run logged at its last
+    // step, with --pose-dropout 0 the clean one; another seed gives other masks, reproducibly.
     let log = std::fs::read_to_string(run.join("log.jsonl")).unwrap();
-    let last_val = log
-        .lines()
-        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-        .filter(|v| v["step"] == 6)
-        .find_map(|v| v["val_nll"].as_f64())
-        .expect("validation at step 6");
+    let logged = |key: &str| -> f64 {
+        log.lines()
+            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .filter(|v| v["step"] == 6)
+            .find_map(|v| v[key].as_f64())
+            .unwrap_or_else(|| panic!("{key} at step 6"))
+    };
+    let (val_masked, val_clean) = (logged("val_nll"), logged("val_nll_clean"));
     let heldout = |extra: &[&str]| -> f64 {
         let s = run_ok(
             exe()
@@ -159,14 +161,20 @@ fn demo_data_train_export_synth() {
         let v: serde_json::Value = serde_json::from_str(&s).unwrap();
         v["nll"].as_f64().unwrap()
     };
-    let plain = heldout(&[]);
+    let default = heldout(&[]);
     assert!(
-        ((plain - last_val) / last_val).abs() < 1e-5,
-        "heldout-nll {plain} vs logged {last_val}"
+        ((default - val_masked) / val_masked).abs() < 1e-5,
+        "heldout-nll {default} vs logged val_nll {val_masked}"
     );
-    let masked = heldout(&["--pose-dropout", "0.4", "--seed", "5"]);
-    assert!(masked.is_finite() && (masked - plain).abs() > 1e-6 * plain.abs());
-    assert_eq!(masked, heldout(&["--pose-dropout", "0.4", "--seed", "5"]));
+    let clean = heldout(&["--pose-dropout", "0"]);
+    assert!(
+        ((clean - val_clean) / val_clean).abs() < 1e-5,
+        "heldout-nll --pose-dropout 0: {clean} vs logged val_nll_clean {val_clean}"
+    );
+    assert!((clean - default).abs() > 1e-6 * clean.abs());
+    let other_seed = heldout(&["--seed", "5"]);
+    assert!(other_seed.is_finite() && (other_seed - default).abs() > 1e-6 * default.abs());
+    assert_eq!(other_seed, heldout(&["--seed", "5"]));
     let bad = exe()
         .arg("heldout-nll")
         .arg(&run)

@@ -73,6 +73,21 @@ pub fn apply_pose_dropout(b: &mut TrainBatch, seqlen: usize, p: f64, rng: &mut P
     }
 }
 
+/// Seed of the validation masks: fixed and independent of the run's seed and generator, so
+/// every validation of a run, and every run on the same data, is scored on the same masks
+/// (and validating does not change the training batches).
+pub const VALIDATION_MASK_SEED: u64 = 0;
+
+/// Applies the pose dropout of training to held-out batches, from a PCG32 seeded with
+/// `seed` (the masks depend only on the seed and the window list). The reference validates
+/// with the same dropout as it trains (its validation set is built with `Data.dropout`).
+pub fn mask_validation_batches(batches: &mut [TrainBatch], seqlen: usize, p: f64, seed: u64) {
+    let mut rng = Pcg32::new(seed);
+    for b in batches {
+        apply_pose_dropout(b, seqlen, p, &mut rng);
+    }
+}
+
 /// A synthetic source of random data (normal x and cond), for benchmarks and tests.
 pub struct RandomSource {
     pub pose_dim: usize,

@@ -18,7 +18,10 @@ pub mod optim;
 pub mod run;
 
 pub use config::{Cell, PriorKind, TrainConfig, TrainDevice};
-pub use data::{apply_pose_dropout, BatchSource, RandomSource, TrainBatch};
+pub use data::{
+    apply_pose_dropout, mask_validation_batches, BatchSource, RandomSource, TrainBatch,
+    VALIDATION_MASK_SEED,
+};
 pub use model::TrainFlow;
 pub use run::{
     bench_train_steps, load_run_params, mean_nll_of_batches, nll_of_params, train, train_device,

@@ -13,7 +13,10 @@ use stylegestures_runtime::rng::Pcg32;
 
 use super::checkpoint::{load_optimizer, optimizer_bytes, Checkpoint, CHECKPOINT_FILE};
 use super::config::{TrainConfig, TrainDevice};
-use super::data::{apply_pose_dropout, BatchSource, RandomSource, TrainBatch};
+use super::data::{
+    apply_pose_dropout, mask_validation_batches, BatchSource, RandomSource, TrainBatch,
+    VALIDATION_MASK_SEED,
+};
 use super::init::init_params;
 use super::model::{read, TrainFlow};
 use super::optim::{adam, clip_gradients, noam_lr};
@@ -31,8 +34,11 @@ pub struct TrainSummary {
     pub final_step: u64,
     /// `(step, loss)` for every step run in this call (step counted from 1).
     pub losses: Vec<(u64, f64)>,
-    /// `(step, validation nll)` for every validation in this call.
+    /// `(step, validation nll)` for every validation in this call, with the past poses masked
+    /// as in training (the reference's validation; masks from [`VALIDATION_MASK_SEED`]).
     pub validations: Vec<(u64, f64)>,
+    /// The same validations with every past pose visible.
+    pub validations_clean: Vec<(u64, f64)>,
     /// Mean training steps per second in this call.
     pub steps_per_s: f64,
 }
@@ -210,10 +216,28 @@ pub fn train(
         log.write(json!({"step": step, "event": "resume"}))?;
     }
 
-    let val_batches = if cfg.val_every > 0 {
+    let val_clean = if cfg.val_every > 0 {
         source.validation_batches(cfg.batch_size)
     } else {
         Vec::new()
+    };
+    let mut val_masked = val_clean.clone();
+    mask_validation_batches(
+        &mut val_masked,
+        cfg.seqlen,
+        cfg.pose_dropout,
+        VALIDATION_MASK_SEED,
+    );
+    // Both curves, each logged: masked as in training (the reference's practice) and clean.
+    let run_validation = |model: &TrainFlow, step: u64, log: &mut Log| -> Result<(f64, f64)> {
+        let masked = validate(model, &val_masked, &dev)?;
+        let clean = if cfg.pose_dropout > 0.0 {
+            validate(model, &val_clean, &dev)?
+        } else {
+            masked
+        };
+        log.write(json!({"step": step, "val_nll": masked, "val_nll_clean": clean}))?;
+        Ok((masked, clean))
     };
     let clip_value = cfg.effective_clip_value();
     let clip_norm = cfg.effective_clip_norm();
@@ -246,6 +270,7 @@ pub fn train(
 
     let mut losses = Vec::new();
     let mut validations = Vec::new();
+    let mut validations_clean = Vec::new();
     let t0 = Instant::now();
     let mut window_t = Instant::now();
     let mut window_steps = 0u64;
@@ -258,10 +283,10 @@ pub fn train(
             model.data_init(x.clone(), c.clone());
             log.write(json!({"step": step, "event": "actnorm_init"}))?;
             // The starting point of the validation curve.
-            if step == 0 && cfg.val_every > 0 && !val_batches.is_empty() {
-                let v = validate(&model, &val_batches, &dev)?;
+            if step == 0 && cfg.val_every > 0 && !val_clean.is_empty() {
+                let (v, clean) = run_validation(&model, 0, &mut log)?;
                 validations.push((0, v));
-                log.write(json!({"step": 0, "val_nll": v}))?;
+                validations_clean.push((0, clean));
             }
         }
         let lr = noam_lr(cfg.lr, cfg.warmup, cfg.lr_floor, step);
@@ -292,11 +317,13 @@ pub fn train(
                              "steps_per_s": rate}),
             )?;
         }
-        if cfg.val_every > 0 && step % cfg.val_every == 0 && !val_batches.is_empty() {
-            let v = validate(&model, &val_batches, &dev)?;
+        if cfg.val_every > 0 && step % cfg.val_every == 0 && !val_clean.is_empty() {
+            let (v, clean) = run_validation(&model, step, &mut log)?;
             validations.push((step, v));
-            log.write(json!({"step": step, "val_nll": v}))?;
-            bar.println(format!("step {step}: validation nll {v:.4}"));
+            validations_clean.push((step, clean));
+            bar.println(format!(
+                "step {step}: validation nll {v:.4} (past poses masked), {clean:.4} (clean)"
+            ));
         }
         if cfg.checkpoint_every > 0 && step % cfg.checkpoint_every == 0 {
             save(&model, &optim, step, &rng)?;
@@ -317,6 +344,7 @@ pub fn train(
         final_step: step,
         losses,
         validations,
+        validations_clean,
         steps_per_s: run / t0.elapsed().as_secs_f64().max(1e-9),
     })
 }
