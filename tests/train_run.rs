@@ -54,15 +54,21 @@ fn logged_losses(dir: &Path) -> Vec<(u64, f64)> {
 fn validation_is_masked_and_leaves_training_alone() {
     let cfg = tiny_cfg();
     assert!(cfg.pose_dropout > 0.0);
-    let src = source(&cfg);
     let tmp = tempfile::tempdir().unwrap();
-    let with_val = train(&src, &cfg, &tmp.path().join("v"), false, &mut |_, _| Ok(())).unwrap();
+    let fresh_run = |cfg: &TrainConfig, name: &str| {
+        train(
+            &source(cfg),
+            cfg,
+            &tmp.path().join(name),
+            false,
+            &mut |_, _| Ok(()),
+        )
+        .unwrap()
+    };
+    let with_val = fresh_run(&cfg, "v");
     let mut quiet = cfg.clone();
     quiet.val_every = 0;
-    let without = train(&src, &quiet, &tmp.path().join("q"), false, &mut |_, _| {
-        Ok(())
-    })
-    .unwrap();
+    let without = fresh_run(&quiet, "q");
     // Validating (and drawing its masks) must not change a single training step.
     assert_eq!(with_val.losses, without.losses);
     assert!(without.validations.is_empty());
@@ -88,10 +94,7 @@ fn validation_is_masked_and_leaves_training_alone() {
     // Without dropout in training there is nothing to mask: the two coincide.
     let mut no_drop = cfg.clone();
     no_drop.pose_dropout = 0.0;
-    let nd = train(&src, &no_drop, &tmp.path().join("n"), false, &mut |_, _| {
-        Ok(())
-    })
-    .unwrap();
+    let nd = fresh_run(&no_drop, "n");
     assert_eq!(nd.validations, nd.validations_clean);
 }
 

@@ -228,17 +228,6 @@ pub fn train(
         cfg.pose_dropout,
         VALIDATION_MASK_SEED,
     );
-    // Both curves, each logged: masked as in training (the reference's practice) and clean.
-    let run_validation = |model: &TrainFlow, step: u64, log: &mut Log| -> Result<(f64, f64)> {
-        let masked = validate(model, &val_masked, &dev)?;
-        let clean = if cfg.pose_dropout > 0.0 {
-            validate(model, &val_clean, &dev)?
-        } else {
-            masked
-        };
-        log.write(json!({"step": step, "val_nll": masked, "val_nll_clean": clean}))?;
-        Ok((masked, clean))
-    };
     let clip_value = cfg.effective_clip_value();
     let clip_norm = cfg.effective_clip_norm();
 
@@ -271,6 +260,20 @@ pub fn train(
     let mut losses = Vec::new();
     let mut validations = Vec::new();
     let mut validations_clean = Vec::new();
+    // Both curves, recorded and logged: masked as in training (the reference's practice) and
+    // clean. Returns the masked and clean nll.
+    let mut run_validation = |model: &TrainFlow, step: u64, log: &mut Log| -> Result<(f64, f64)> {
+        let masked = validate(model, &val_masked, &dev)?;
+        let clean = if cfg.pose_dropout > 0.0 {
+            validate(model, &val_clean, &dev)?
+        } else {
+            masked
+        };
+        log.write(json!({"step": step, "val_nll": masked, "val_nll_clean": clean}))?;
+        validations.push((step, masked));
+        validations_clean.push((step, clean));
+        Ok((masked, clean))
+    };
     let t0 = Instant::now();
     let mut window_t = Instant::now();
     let mut window_steps = 0u64;
@@ -284,9 +287,7 @@ pub fn train(
             log.write(json!({"step": step, "event": "actnorm_init"}))?;
             // The starting point of the validation curve.
             if step == 0 && cfg.val_every > 0 && !val_clean.is_empty() {
-                let (v, clean) = run_validation(&model, 0, &mut log)?;
-                validations.push((0, v));
-                validations_clean.push((0, clean));
+                run_validation(&model, 0, &mut log)?;
             }
         }
         let lr = noam_lr(cfg.lr, cfg.warmup, cfg.lr_floor, step);
@@ -319,8 +320,6 @@ pub fn train(
         }
         if cfg.val_every > 0 && step % cfg.val_every == 0 && !val_clean.is_empty() {
             let (v, clean) = run_validation(&model, step, &mut log)?;
-            validations.push((step, v));
-            validations_clean.push((step, clean));
             bar.println(format!(
                 "step {step}: validation nll {v:.4} (past poses masked), {clean:.4} (clean)"
             ));
