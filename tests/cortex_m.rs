@@ -4,8 +4,8 @@
 //! the host's poses, bit for bit, and so matches the PyTorch reference.
 //!
 //! Needs `qemu-system-arm` (Debian: `apt-get install qemu-system-arm qemu-utils`, in one
-//! command) and `rustup target add thumbv7em-none-eabihf`. With neither, the test fails
-//! saying so, unless `STYLEGESTURES_SKIP_QEMU=1`.
+//! command) and `rustup target add thumbv7em-none-eabihf`; `scripts/test` installs both.
+//! Without them the test fails saying so, unless `STYLEGESTURES_SKIP_QEMU=1`.
 //!
 //! By hand (after this test has written `cortex-m-test/data/`):
 //! `cd cortex-m-test && cargo run --release`.
@@ -193,7 +193,7 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
             eprintln!("NOTICE: STYLEGESTURES_SKIP_QEMU=1 and {what} missing: emulated Cortex-M4F test skipped");
             return;
         }
-        panic!("the emulated Cortex-M4F test needs {what}; install it (CI does), or set STYLEGESTURES_SKIP_QEMU=1 to skip");
+        panic!("the emulated Cortex-M4F test needs {what}; install it (`scripts/test` does), or set STYLEGESTURES_SKIP_QEMU=1 to skip");
     }
 
     // (a) The model and fixture B item 0, written where the firmware include_bytes! them.
