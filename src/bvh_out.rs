@@ -8,6 +8,11 @@ use stylegestures_runtime::Model;
 
 /// BVH text of `poses`, at the model's frame rate, on the skeleton stored in the model.
 pub fn poses_to_bvh(model: &Model<'_>, poses: &Poses) -> Result<String> {
+    Ok(poses_to_motion(model, poses)?.to_bvh_string())
+}
+
+/// `poses` as motion (Euler channels), at the model's frame rate, on the model's skeleton.
+pub fn poses_to_motion(model: &Model<'_>, poses: &Poses) -> Result<Bvh> {
     let Some(sk) = model.blob().skeleton.as_ref() else {
         bail!("the model has no skeleton; use --raw-out, or import it with --skeleton");
     };
@@ -27,6 +32,5 @@ pub fn poses_to_bvh(model: &Model<'_>, poses: &Poses) -> Result<String> {
         .collect();
     let features: Vec<f64> = poses.features.iter().map(|&v| v as f64).collect();
     let fps = model.blob().features.fps as f64;
-    let bvh = features_to_bvh(&template, &layout, &constant, &features, 1.0 / fps)?;
-    Ok(bvh.to_bvh_string())
+    features_to_bvh(&template, &layout, &constant, &features, 1.0 / fps)
 }

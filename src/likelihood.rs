@@ -183,3 +183,35 @@ pub fn nll(
     }
     Ok(out)
 }
+
+/// The inputs of `nll`: poses X (B x D x T) and conditioning COND (B x cond x T), as .npy.
+pub struct NllInputs {
+    pub x: Vec<f32>,
+    pub cond: Vec<f32>,
+    /// Sequences B.
+    pub batch: usize,
+    /// Frames T.
+    pub frames: usize,
+}
+
+impl NllInputs {
+    /// Reads both files and checks that they agree on B and T.
+    pub fn read(x: &std::path::Path, cond: &std::path::Path) -> Result<NllInputs> {
+        let xa = crate::npyio::read_npy(x)?;
+        let ca = crate::npyio::read_npy(cond)?;
+        let (batch, frames) = match (xa.shape.as_slice(), ca.shape.as_slice()) {
+            ([b, _, t], [b2, _, t2]) if b == b2 && t == t2 => (*b, *t),
+            _ => bail!(
+                "X must be B x D x T and COND B x cond x T with the same B and T (got {:?} and {:?})",
+                xa.shape,
+                ca.shape
+            ),
+        };
+        Ok(NllInputs {
+            x: xa.data,
+            cond: ca.data,
+            batch,
+            frames,
+        })
+    }
+}

@@ -4,7 +4,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use stylegestures::export::Quant;
-use stylegestures::{bench, fsutil, import_model, inspect, npyio, synthesis};
+use stylegestures::{bench, evaluate, fsutil, import_model, inspect, npyio, synthesis};
 
 #[derive(Parser)]
 #[command(
@@ -109,7 +109,8 @@ enum Command {
     },
     /// Likelihood (bits per frame, per sequence) of poses X (B x D x T .npy) given COND (B x cond x T).
     Nll {
-        /// A weight blob, or a training run folder / checkpoint file.
+        /// A weight blob (a training run folder or checkpoint is handed on to
+        /// stylegestures-train).
         #[arg(long)]
         model: PathBuf,
         #[arg(long)]
@@ -117,79 +118,26 @@ enum Command {
         #[arg(long)]
         cond: PathBuf,
     },
-    /// Train a model on a BVH + WAV dataset (DIR/bvh/NAME.bvh with DIR/audio/NAME.wav).
-    #[cfg(feature = "train")]
-    Train {
+    /// Does the motion go with the speech? Arm motion over 0.25 s in speech divided by the
+    /// same in pauses (>= 0.75 s from speech), for samples of the model and the ground truth.
+    Evaluate {
+        /// Weight blob (.sgw); without it the bundled default model is used.
         #[arg(long)]
-        data: PathBuf,
-        /// Run folder: config, log.jsonl, checkpoint, samples/.
+        model: Option<PathBuf>,
+        /// A make-demo-data-style folder: its held-out files (heldout.txt) are scored, with
+        /// their ground-truth BVHs.
         #[arg(long)]
-        out: PathBuf,
-        /// TOML config (defaults: the GENEA entry, K 16, H 512, batch 80, 80k steps), or a
-        /// StyleGestures hparams JSON.
+        data: Option<PathBuf>,
+        /// More speech files to score (no ground truth); each needs pauses of 1.5 s or more.
         #[arg(long)]
-        config: Option<PathBuf>,
-        /// Continue from the run's latest checkpoint, exactly as if never interrupted.
+        wav: Vec<PathBuf>,
+        /// Samples per file, with seeds 0..N.
+        #[arg(long, default_value_t = 3)]
+        seeds: u64,
+        #[arg(long, default_value_t = 1.0)]
+        temperature: f32,
         #[arg(long)]
-        resume: bool,
-        /// Override the config's number of steps.
-        #[arg(long)]
-        steps: Option<u64>,
-        /// Ablation: replace the speech features by zeros.
-        #[arg(long)]
-        zero_control: bool,
-        /// Override the config's device: cpu (burn flex, one thread) or wgpu (GPU; needs a
-        /// build with `--features wgpu`).
-        #[arg(long, value_enum)]
-        device: Option<stylegestures::train::TrainDevice>,
-    },
-    /// Held-out NLL (bits per frame) of a run's latest checkpoint on its data set's held-out
-    /// files, prepared as in training; prints JSON.
-    #[cfg(feature = "train")]
-    HeldoutNll {
-        run: PathBuf,
-        /// The data folder the run was trained on.
-        #[arg(long)]
-        data: PathBuf,
-        /// Probability of masking each past pose, as in training. Default: the run's own
-        /// (0.4 in the GENEA config), which with the default seed reproduces the logged
-        /// `val_nll`; 0 scores with every past pose visible (the logged `val_nll_clean`).
-        #[arg(long)]
-        pose_dropout: Option<f64>,
-        /// Seed of the dropout masks (the same seed gives two runs the same masks).
-        #[arg(long, default_value_t = stylegestures::train::VALIDATION_MASK_SEED)]
-        seed: u64,
-    },
-    /// Export a training run's latest checkpoint as a weight blob.
-    #[cfg(feature = "train")]
-    Export {
-        run: PathBuf,
-        #[arg(short, long)]
-        output: PathBuf,
-        #[arg(long, value_enum, default_value_t = Quant::Int8)]
-        quant: Quant,
-    },
-    /// Write a synthetic speaker's speech WAVs and matching gesture BVHs (a training test bed).
-    MakeDemoData {
-        dir: PathBuf,
-        /// Number of WAV/BVH pairs.
-        #[arg(long, default_value_t = 24)]
-        files: usize,
-        /// Length of each file in seconds.
-        #[arg(long, default_value_t = 40.0)]
-        seconds: f32,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Audio sample rate of the WAVs.
-        #[arg(long, default_value_t = 16000)]
-        sample_rate: u32,
-        /// Use the procedural speech-like audio even where espeak-ng is installed.
-        #[arg(long)]
-        procedural: bool,
-        /// White noise (degrees, standard deviation) on every rotation channel, like the
-        /// jitter of motion capture.
-        #[arg(long, default_value_t = stylegestures::demo::DEFAULT_POSE_NOISE_DEG)]
-        pose_noise_deg: f64,
+        json: bool,
     },
     /// Per-frame latency, real-time factor, arena and weight bytes of a model.
     Bench {
@@ -201,18 +149,6 @@ enum Command {
         warmup: usize,
         #[arg(long)]
         json: bool,
-        /// Benchmark training steps instead (K 4, H 64, batch 80, 95 frames unless --config).
-        #[cfg(feature = "train")]
-        #[arg(long)]
-        train: bool,
-        /// Config of the training benchmark (TOML or hparams JSON).
-        #[cfg(feature = "train")]
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// Training steps to time (after one warm-up step).
-        #[cfg(feature = "train")]
-        #[arg(long, default_value_t = 5)]
-        train_steps: usize,
     },
 }
 
@@ -269,6 +205,60 @@ fn run(cli: Cli) -> Result<()> {
                 .with_context(|| format!("{}", speech.display()))?;
             npyio::write_npy(&output, &[mel.len() / cfg.n_mels, cfg.n_mels], &mel)?;
         }
+        Command::Evaluate {
+            model,
+            data,
+            wav,
+            seeds,
+            temperature,
+            json,
+        } => {
+            if data.is_none() && wav.is_empty() {
+                bail!("evaluate: give --data DIR and/or --wav FILE.wav");
+            }
+            if seeds == 0 {
+                bail!("evaluate: --seeds must be at least 1");
+            }
+            let bytes = synthesis::load_model_bytes(model.as_deref())?;
+            let m = synthesis::model(&bytes)?;
+            let seeds: Vec<u64> = (0..seeds).collect();
+            let mut files: Vec<(PathBuf, Option<PathBuf>)> = Vec::new();
+            if let Some(d) = &data {
+                for (w, b) in evaluate::heldout_pairs(d)? {
+                    files.push((w, Some(b)));
+                }
+            }
+            files.extend(wav.into_iter().map(|w| (w, None)));
+            let mut results = Vec::new();
+            for (w, truth) in &files {
+                let r = evaluate::evaluate_file(&m, w, truth.as_deref(), &seeds, temperature)?;
+                if !json {
+                    let model_part = r
+                        .model
+                        .iter()
+                        .map(|x| format!("{x:.2}"))
+                        .collect::<Vec<_>>()
+                        .join(" ");
+                    match r.ground_truth {
+                        Some(g) => println!(
+                            "{}: ground truth {g:.2}, model {model_part} (mean {:.2}, lowest {:.0}% of the ground truth)",
+                            w.display(),
+                            r.mean(),
+                            100.0 * r.model.iter().copied().fold(f64::INFINITY, f64::min) / g
+                        ),
+                        None => println!(
+                            "{}: model {model_part} (mean {:.2})",
+                            w.display(),
+                            r.mean()
+                        ),
+                    }
+                }
+                results.push(r);
+            }
+            if json {
+                println!("{}", serde_json::to_string_pretty(&results)?);
+            }
+        }
         Command::Inspect { model, json } => {
             let bytes = synthesis::load_model_bytes(Some(&model))?;
             let m = synthesis::model(&bytes)?;
@@ -311,110 +301,23 @@ fn run(cli: Cli) -> Result<()> {
             eprintln!("wrote {} ({} bytes)", output.display(), blob.len());
         }
         Command::Nll { model, x, cond } => {
-            let xa = npyio::read_npy(&x)?;
-            let ca = npyio::read_npy(&cond)?;
-            let (b, t) = match (xa.shape.as_slice(), ca.shape.as_slice()) {
-                ([b, _, t], [b2, _, t2]) if b == b2 && t == t2 => (*b, *t),
-                _ => bail!(
-                    "X must be B x D x T and COND B x cond x T with the same B and T (got {:?} and {:?})",
-                    xa.shape,
-                    ca.shape
-                ),
-            };
-            let nll = nll_of(&model, &xa.data, &ca.data, b, t)?;
+            let input = stylegestures::likelihood::NllInputs::read(&x, &cond)?;
+            let bytes = synthesis::load_model_bytes(Some(&model))?;
+            let m = synthesis::model(&bytes)?;
+            let nll = stylegestures::likelihood::nll(
+                &m,
+                &input.x,
+                &input.cond,
+                input.batch,
+                input.frames,
+            )?;
             println!("{}", serde_json::json!({ "nll": nll }));
         }
-        #[cfg(feature = "train")]
-        Command::Train {
-            data,
-            out,
-            config,
-            resume,
-            steps,
-            zero_control,
-            device,
-        } => {
-            let mut cfg = match &config {
-                Some(p) => stylegestures::train::TrainConfig::from_file(p)?,
-                None => stylegestures::train::TrainConfig::default(),
-            };
-            if let Some(d) = device {
-                cfg.device = d;
-                cfg.validate()?;
-            }
-            let opts = stylegestures::training::TrainOptions {
-                resume,
-                zero_control,
-                steps,
-            };
-            let s = stylegestures::training::run_training(&data, &out, &cfg, &opts)?;
-            eprintln!(
-                "trained steps {}..{} ({:.2} steps/s); run in {}",
-                s.start_step,
-                s.final_step,
-                s.steps_per_s,
-                out.display()
-            );
-        }
-        #[cfg(feature = "train")]
-        Command::HeldoutNll {
-            run,
-            data,
-            pose_dropout,
-            seed,
-        } => {
-            let r = stylegestures::training::heldout_nll(&run, &data, pose_dropout, seed)?;
-            println!("{}", serde_json::to_string(&r)?);
-        }
-        #[cfg(feature = "train")]
-        Command::Export { run, output, quant } => {
-            let blob = stylegestures::training::export_run(&run, quant)?;
-            fsutil::write_atomic(&output, &blob)?;
-            eprintln!("wrote {} ({} bytes)", output.display(), blob.len());
-        }
-        Command::MakeDemoData {
-            dir,
-            files,
-            seconds,
-            seed,
-            sample_rate,
-            procedural,
-            pose_noise_deg,
-        } => {
-            let opts = stylegestures::demo::DemoOptions {
-                files,
-                seconds_per_file: seconds,
-                seed,
-                sample_rate,
-                force_procedural: procedural,
-                pose_noise_deg,
-            };
-            let r = stylegestures::demo::make_demo_data(&dir, &opts)?;
-            eprintln!(
-                "wrote {} files ({:.0} s of speech) to {} using {}",
-                r.files,
-                r.total_seconds,
-                dir.display(),
-                r.espeak_version.as_deref().map_or(
-                    "the procedural fallback (espeak-ng not used)".to_string(),
-                    |v| format!("espeak-ng {v}")
-                )
-            );
-        }
-        #[cfg(feature = "train")]
-        Command::Bench {
-            train: true,
-            config,
-            train_steps,
-            json,
-            ..
-        } => bench_train(config.as_deref(), train_steps, json)?,
         Command::Bench {
             model,
             frames,
             warmup,
             json,
-            ..
         } => {
             let bytes = synthesis::load_model_bytes(model.as_deref())?;
             let m = synthesis::model(&bytes)?;
@@ -437,55 +340,12 @@ fn run(cli: Cli) -> Result<()> {
     Ok(())
 }
 
-/// nll from a blob, or (with the training stack) from a run folder / checkpoint.
-fn nll_of(
-    model: &std::path::Path,
-    x: &[f32],
-    cond: &[f32],
-    b: usize,
-    t: usize,
-) -> Result<Vec<f64>> {
-    #[cfg(feature = "train")]
-    if model.is_dir() || model.extension().is_some_and(|e| e == "sgtrain") {
-        let (params, _) = stylegestures::train::load_run_params(model)?;
-        return Ok(stylegestures::train::nll_of_params(&params, x, cond, b, t));
-    }
-    let bytes = synthesis::load_model_bytes(Some(model))?;
-    let m = synthesis::model(&bytes)?;
-    stylegestures::likelihood::nll(&m, x, cond, b, t)
-}
-
-/// Seconds per training step on random data, with the original PyTorch figure for scale.
-#[cfg(feature = "train")]
-fn bench_train(config: Option<&std::path::Path>, steps: usize, json: bool) -> Result<()> {
-    let mut cfg = match config {
-        Some(p) => stylegestures::train::TrainConfig::from_file(p)?,
-        None => stylegestures::train::TrainConfig {
-            k: 4,
-            hidden: 64,
-            batch_size: 80,
-            window: 95,
-            ..Default::default()
-        },
-    };
-    cfg.progress = false;
-    let steps = steps.max(1);
-    let mut t = stylegestures::train::bench_train_steps(&cfg, cfg.batch_size, cfg.window, steps)?;
-    t.sort_by(|a, b| a.total_cmp(b));
-    let median = t[t.len() / 2];
-    if json {
-        println!(
-            "{}",
-            serde_json::json!({"train_step_s_median": median, "steps": t.len(), "k": cfg.k, "hidden": cfg.hidden, "batch": cfg.batch_size, "frames": cfg.window, "pytorch_reference_s": [1.07, 1.20]})
-        );
-    } else {
-        println!("training step (K {}, H {}, batch {}, {} frames): median {:.3} s over {} steps ({:.2} steps/s)", cfg.k, cfg.hidden, cfg.batch_size, cfg.window, median, t.len(), 1.0 / median);
-        println!("original PyTorch code, same machine, 1 thread (K 4, H 64, batch 80, 95 frames): 1.07-1.20 s per step");
-    }
-    Ok(())
-}
-
 fn main() {
+    // train, export, heldout-nll, make-demo-data, `bench --train` and `nll` of a run folder
+    // are the training binary's: hand them on before parsing.
+    if let Some(code) = stylegestures::handoff::hand_off_training_command() {
+        std::process::exit(code);
+    }
     if let Err(e) = run(Cli::parse()) {
         eprintln!("error: {e:#}");
         std::process::exit(1);

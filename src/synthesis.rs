@@ -6,7 +6,7 @@ use anyhow::{bail, Context, Result};
 use std::path::Path;
 use stylegestures_runtime::{Model, PoseFrame, Synthesizer};
 
-/// The bundled default model (see README: which weights it holds).
+/// The bundled default model (see docs/training.md, "The bundled model": which weights it holds).
 pub static DEFAULT_MODEL: &[u8] = include_bytes!("../models/default.sgw");
 
 /// Reads a model file, or the bundled model when `path` is `None`.

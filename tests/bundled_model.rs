@@ -1,6 +1,6 @@
 //! The bundled default model responds to speech: given real speech with pauses of a few
 //! seconds, its arms move clearly more during speech than in the pauses, both at the flow's
-//! mode (temperature 0) and when sampling (temperature 1; see README, "The bundled model").
+//! mode (temperature 0) and when sampling (temperature 1; see docs/training.md, "The bundled model").
 
 use std::path::Path;
 use stylegestures::audio::{read_wav, Audio};

@@ -297,3 +297,40 @@ fn nll_command_matches_reference() {
         assert!(((o - *r as f64) / *r as f64).abs() <= 1e-4);
     }
 }
+
+#[test]
+fn training_commands_are_handed_to_the_training_binary() {
+    // With the training binary given (here `echo`, which prints what it was handed), every
+    // training invocation reaches it with its arguments, unchanged.
+    for args in [
+        &["train", "--data", "d", "--out", "r"][..],
+        &["make-demo-data", "d", "--files", "2"],
+        &["export", "r", "-o", "m.sgw"],
+        &["heldout-nll", "r", "--data", "d"],
+        &["bench", "--train", "--train-steps", "2"],
+    ] {
+        let out = run_ok(exe().env("STYLEGESTURES_TRAIN_EXE", "echo").args(args));
+        assert_eq!(out.trim(), args.join(" "));
+    }
+    // `nll` of a run folder is the training binary's; of a blob, this one's.
+    let run = tempfile::tempdir().unwrap();
+    let run_arg = run.path().to_str().unwrap();
+    let out = run_ok(
+        exe()
+            .env("STYLEGESTURES_TRAIN_EXE", "echo")
+            .args(["nll", "--model", run_arg, "--x", "x.npy", "--cond", "c.npy"]),
+    );
+    assert!(out.starts_with("nll --model"), "{out}");
+    // Without it: a clear error that says how to build it, and no panic.
+    let missing = exe()
+        .env("STYLEGESTURES_TRAIN_EXE", run.path().join("no-such-binary"))
+        .args(["train", "--data", "d", "--out", "r"])
+        .output()
+        .unwrap();
+    assert_eq!(missing.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&missing.stderr);
+    assert!(
+        err.contains("cargo build --release -p stylegestures-train"),
+        "{err}"
+    );
+}

@@ -1,4 +1,5 @@
-//! Shared helpers of the integration tests.
+//! Shared helpers of the integration tests, of the host crate and (through `#[path]`) of the
+//! training crate.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
@@ -8,8 +9,18 @@ use stylegestures::import_model::{import_torch, ImportOptions, SkeletonChoice};
 use stylegestures::npyio::{read_npz, Array};
 use stylegestures_weights::PadMode;
 
+/// The workspace root (the training crate's tests run from `train/`).
+pub fn root() -> PathBuf {
+    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
+    if here.join("tests/fixtures").is_dir() {
+        here.to_path_buf()
+    } else {
+        here.join("..")
+    }
+}
+
 pub fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
+    root().join("tests/fixtures")
 }
 
 pub fn model_dir(name: &str) -> PathBuf {
@@ -90,9 +101,13 @@ pub fn std_dev(v: &[f32]) -> f32 {
     (v.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / n).sqrt() as f32
 }
 
-/// The CLI binary under test.
+/// The CLI binary under test: `stylegestures` in the host crate's tests,
+/// `stylegestures-train` in the training crate's.
 pub fn exe() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_stylegestures"))
+    let exe = option_env!("CARGO_BIN_EXE_stylegestures")
+        .or(option_env!("CARGO_BIN_EXE_stylegestures-train"))
+        .expect("an integration test of a package with a CLI binary");
+    Command::new(exe)
 }
 
 /// Runs a command that must succeed; returns its stdout.

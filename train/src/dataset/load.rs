@@ -1,12 +1,12 @@
 //! Loading a GENEA / Trinity style directory into a [`Dataset`].
 
 use super::{Dataset, DatasetConfig, Sequence};
-use crate::audio::{log_mel, read_wav};
-use crate::bvh::Bvh;
-use crate::pose::{self, PoseLayout};
 use anyhow::{anyhow, bail, Context, Result};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
+use stylegestures::audio::{log_mel, read_wav};
+use stylegestures::bvh::Bvh;
+use stylegestures::pose::{self, PoseLayout};
 use stylegestures_runtime::frontend::MelConfig;
 
 /// Files of `dir` whose extension is `ext` (case-insensitive), by stem. Entries whose names

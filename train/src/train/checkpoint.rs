@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use stylegestures_weights::{CellType, Prior};
 
 use super::config::TrainConfig;
-use crate::flow_params::{FlowParams, RnnParams, StepParams};
+use stylegestures::flow_params::{FlowParams, RnnParams, StepParams};
 
 const MAGIC: &[u8; 8] = b"SGTRAIN2";
 /// File name of the latest checkpoint inside a run folder.
@@ -239,7 +239,7 @@ impl Checkpoint {
     }
 
     pub fn save(&self, path: &Path) -> Result<()> {
-        crate::fsutil::write_atomic(path, &self.to_bytes()?)
+        stylegestures::fsutil::write_atomic(path, &self.to_bytes()?)
     }
 
     pub fn load(path: &Path) -> Result<Checkpoint> {

@@ -3,9 +3,9 @@
 use std::path::Path;
 use std::time::Instant;
 use stylegestures::bvh::Bvh;
-use stylegestures::demo::{make_demo_data, DemoOptions, DemoReport};
 use stylegestures::import_model::GENEA_SKELETON_BVH;
 use stylegestures::pose::GENEA_JOINTS;
+use stylegestures_train::demo::{make_demo_data, DemoOptions, DemoReport};
 
 fn espeak_present() -> bool {
     std::process::Command::new("espeak-ng")

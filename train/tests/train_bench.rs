@@ -1,9 +1,8 @@
 //! Training throughput (ignored by default; `cargo test --release --test train_bench --
 //! --ignored --nocapture`). Reference PyTorch (1 thread): 1.07-1.20 s per step for K 4,
 //! H 64, batch 80, T 95.
-#![cfg(feature = "train")]
 
-use stylegestures::train::{bench_train_steps, TrainConfig};
+use stylegestures_train::train::{bench_train_steps, TrainConfig};
 
 #[test]
 fn bench_runs() {

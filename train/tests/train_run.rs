@@ -1,13 +1,12 @@
 //! The training loop: exact resume, refusal to clobber a run, the checkpoint round trip and
 //! a learning sanity check.
-#![cfg(feature = "train")]
 
 use std::path::Path;
 
-use stylegestures::train::{
+use stylegestures_runtime::rng::Pcg32;
+use stylegestures_train::train::{
     load_run_params, train, BatchSource, RandomSource, TrainBatch, TrainConfig,
 };
-use stylegestures_runtime::rng::Pcg32;
 
 fn tiny_cfg() -> TrainConfig {
     TrainConfig {

@@ -12,7 +12,7 @@
 //!   abduction 0-14, humeral twist 0-20, extra elbow flexion 35-70, wrist -5..10 / -5..5), the
 //!   minimum time between strokes (0.3-0.6 s) and an amplitude scale (0.8-1.2).
 //!
-//! Timing: the active hands rise to the ready pose from 0.3 s before the phrase starts, hold it
+//! Timing: the active hands rise to the ready pose from 0.2 s before the phrase starts, hold it
 //! until 0.2 s after it ends (or through a pause shorter than 0.5 s before the next phrase
 //! using that hand) and return to rest otherwise; these targets are smoothed by two cascaded
 //! one-pole filters (70 ms each, a critically damped response), so nothing jumps.
@@ -24,6 +24,13 @@
 //! with `L` the peak loudness (dBFS) in the 150 ms after the onset. Each stroke also nods the
 //! head a little (3 A deg) and the strokes scale with the hand's (smoothed) activation.
 //!
+//! Loudness drive: while a hand is active, its arm also follows the loudness continuously,
+//! syllable by syllable: `drive = clamp((L - noise - 12 dB) / 25 dB, 0, 1)`, smoothed by two
+//! 50 ms one-pole filters, adds `drive` times (10, 6, 0, 18, 6, 0) deg to (flexion,
+//! abduction, twist, elbow, wrist flexion, wrist deviation). It makes the motion a strong,
+//! near-instantaneous function of what the model hears (the strokes alone, a few frames each
+//! at onsets, were too weak a signal for a small model to pick up).
+//!
 //! Idle motion, always present and all that moves in pauses: slow sway of hips, spine, neck and
 //! head (sums of two sines per axis, 0.04-0.35 Hz, 0.3-3 deg), breathing in the shoulders and
 //! chest (0.2-0.3 Hz, < 0.5 deg), and a slight forward lean while speaking.
@@ -33,11 +40,11 @@
 
 use super::analysis::{pick_onsets, Onset};
 use super::speech::{index, uniform};
-use crate::bvh::Bvh;
-use crate::rotation::{axis_quat, quat_to_euler, Axis};
 use anyhow::{anyhow, Result};
 use glam::DQuat;
 use std::f64::consts::PI;
+use stylegestures::bvh::Bvh;
+use stylegestures::rotation::{axis_quat, quat_to_euler, Axis};
 use stylegestures_runtime::rng::Pcg32;
 
 /// Which hand(s) gesture in a phrase.
@@ -94,13 +101,19 @@ impl StrokeShape {
     /// Kernel time constant (rise time to the peak), seconds.
     fn tau(self) -> f64 {
         match self {
-            StrokeShape::Beat => 0.11,
-            StrokeShape::Sweep => 0.14,
-            StrokeShape::Circle => 0.2,
-            StrokeShape::Push => 0.13,
+            StrokeShape::Beat => 0.18,
+            StrokeShape::Sweep => 0.22,
+            StrokeShape::Circle => 0.26,
+            StrokeShape::Push => 0.2,
         }
     }
 }
+
+/// How long before a phrase its hands start to rise, seconds (inside a 5-frame look-ahead at
+/// 20 fps).
+const ANTICIPATION_S: f64 = 0.2;
+/// Degrees per unit of loudness drive, per arm parameter (see the module doc).
+const DRIVE_DEG: ArmPose = [10.0, 6.0, 0.0, 18.0, 6.0, 0.0];
 
 /// Arm parameters, degrees: shoulder flexion (forward), abduction (sideways), humeral twist,
 /// extra elbow flexion, wrist flexion, wrist deviation.
@@ -304,7 +317,7 @@ pub fn generate(
             if !g.hands.uses(side) {
                 continue;
             }
-            let a = frame_of(s - 0.3);
+            let a = frame_of(s - ANTICIPATION_S);
             let b = frame_of(e + 0.2);
             if let Some((le, pose)) = last {
                 if a > le && t_of(a - le) < 0.5 {
@@ -329,6 +342,16 @@ pub fn generate(
         }
         smooth2(&mut act[side], 0.07, fps);
     }
+
+    // Loudness drive (see the module doc).
+    let drive_floor = audio.noise_db + 12.0;
+    let mut drive: Vec<f64> = (0..frames)
+        .map(|f| {
+            let l = audio.loud_db.get(f).copied().unwrap_or(-100.0);
+            ((l - drive_floor) / 25.0).clamp(0.0, 1.0)
+        })
+        .collect();
+    smooth2(&mut drive, 0.05, fps);
 
     // Strokes at onsets.
     let mut delta = [vec![[0f64; 6]; frames], vec![[0f64; 6]; frames]];
@@ -472,7 +495,8 @@ pub fn generate(
             let a = act[side][f];
             let mut p = [0f64; 6];
             for k in 0..6 {
-                p[k] = soft_limit(target[side][f][k] + a * delta[side][f][k], 60.0, 85.0);
+                let offset = delta[side][f][k] + DRIVE_DEG[k] * drive[f];
+                p[k] = soft_limit(target[side][f][k] + a * offset, 60.0, 85.0);
             }
             // Shoulder: breathing lift.
             set_joint(

@@ -1,15 +1,15 @@
 //! The training model's synthesis path against fixture B: the reference weights loaded into
 //! the burn model, exported from it (to_params -> fold -> blob) and sampled frame by frame
 //! with the reference's latents reproduce the reference poses.
-#![cfg(feature = "train")]
 
+#[path = "../../tests/common/mod.rs"]
 mod common;
 use common::*;
 use stylegestures::export::{build_blob, BlobMeta, Quant};
 use stylegestures::import::load_state_dict;
 use stylegestures::synthesis::{model, synth_control};
 use stylegestures::torch_flow::{flow_from_state_dict, TorchLayout};
-use stylegestures::train::{model::TrainFlow, run::device};
+use stylegestures_train::train::{model::TrainFlow, run::device};
 use stylegestures_weights::{CellType, PadMode, Prior};
 
 #[test]

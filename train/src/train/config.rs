@@ -6,7 +6,7 @@ use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use stylegestures_weights::{CellType, Prior};
 
-use crate::import::{Distribution, Hparams, NetworkModel};
+use stylegestures::import::{Distribution, Hparams, NetworkModel};
 
 /// Coupling network cell.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -31,7 +31,7 @@ pub enum PriorKind {
 pub enum TrainDevice {
     /// burn's `flex` CPU backend, one thread (bit-exact resume).
     Cpu,
-    /// burn's wgpu GPU backend (needs a build with `--features wgpu`).
+    /// burn's wgpu GPU backend (needs a build with `-p stylegestures-train --features wgpu`).
     Wgpu,
 }
 
@@ -61,7 +61,7 @@ pub struct TrainConfig {
     /// Probability of zeroing each past-pose slot of the conditioning (per slot and frame).
     pub pose_dropout: f64,
     /// Multiplies the standardised speech features (folded into the exported scalers); below 1
-    /// it slows the first layer's learning from the many speech inputs (see README).
+    /// it slows the first layer's learning from the many speech inputs (see docs/training.md).
     pub control_gain: f64,
     // optimisation
     /// Total optimisation steps.
@@ -251,7 +251,7 @@ impl TrainConfig {
         anyhow::ensure!(
             self.device != TrainDevice::Wgpu || cfg!(feature = "wgpu"),
             "device = \"wgpu\" needs a build with the wgpu feature \
-             (cargo build --release --features wgpu)"
+             (cargo build --release -p stylegestures-train --features wgpu)"
         );
         if self.prior == PriorKind::StudentT {
             anyhow::ensure!(

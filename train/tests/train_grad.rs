@@ -1,16 +1,15 @@
 //! Autodiff gradients of the training loss against central finite differences, on a tiny
 //! flow with non-trivial parameters.
-#![cfg(feature = "train")]
 
 use burn::module::{Module, ModuleMapper, Param};
 use burn::optim::GradientsParams;
 use burn::tensor::Tensor;
 use stylegestures::flow_params::FlowParams;
-use stylegestures::train::{
+use stylegestures_runtime::rng::Pcg32;
+use stylegestures_train::train::{
     init::init_params, model::read, model::TrainFlow, nll_of_params, run::device, Cell, PriorKind,
     TrainConfig,
 };
-use stylegestures_runtime::rng::Pcg32;
 
 struct GradsAsParams<'a>(&'a GradientsParams);
 

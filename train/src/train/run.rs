@@ -20,7 +20,7 @@ use super::data::{
 use super::init::init_params;
 use super::model::{read, TrainFlow};
 use super::optim::{adam, clip_gradients, noam_lr};
-use crate::flow_params::FlowParams;
+use stylegestures::flow_params::FlowParams;
 
 /// File name of the JSON-lines log inside a run folder.
 pub const LOG_FILE: &str = "log.jsonl";
@@ -56,7 +56,7 @@ pub fn train_device(kind: TrainDevice) -> Result<Device> {
         TrainDevice::Wgpu => Ok(Device::wgpu(Default::default())),
         #[cfg(not(feature = "wgpu"))]
         TrainDevice::Wgpu => {
-            bail!("this build has no GPU backend: rebuild with `cargo build --release --features wgpu`")
+            bail!("this build has no GPU backend: rebuild with `cargo build --release -p stylegestures-train --features wgpu`")
         }
     }
 }
@@ -134,7 +134,7 @@ impl Log {
             }
             _ => String::new(),
         };
-        crate::fsutil::write_atomic(&path, kept.as_bytes())?;
+        stylegestures::fsutil::write_atomic(&path, kept.as_bytes())?;
         let file = std::fs::OpenOptions::new()
             .append(true)
             .open(&path)

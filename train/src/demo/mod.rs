@@ -37,10 +37,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use stylegestures_runtime::rng::Pcg32;
 
-use crate::bvh::Bvh;
 use gesture::{AudioTrack, PhraseGesture};
 use mix::NoiseFloor;
 use speech::PhraseSpec;
+use stylegestures::bvh::Bvh;
 
 /// Motion frame rate (as the GENEA data).
 pub const FPS: f64 = 60.0;
@@ -63,7 +63,7 @@ pub struct DemoOptions {
     /// Use the procedural speech even where espeak-ng is installed.
     pub force_procedural: bool,
     /// Standard deviation (degrees) of the white "measurement" noise added to every rotation
-    /// channel of every frame, as motion capture has (default 0.25). Without it the idle
+    /// channel of every frame, as motion capture has (default 0.1). Without it the idle
     /// channels are exact sines that a flow can predict to arbitrary precision, and training
     /// spends its steps on that instead of on the speech-driven strokes.
     pub pose_noise_deg: f64,
@@ -83,7 +83,7 @@ impl Default for DemoOptions {
 }
 
 /// Default [`DemoOptions::pose_noise_deg`].
-pub const DEFAULT_POSE_NOISE_DEG: f64 = 0.25;
+pub const DEFAULT_POSE_NOISE_DEG: f64 = 0.1;
 
 /// What [`make_demo_data`] wrote.
 #[derive(Clone, Debug, PartialEq)]
@@ -213,7 +213,7 @@ fn synth(ctx: &Ctx, spec: &PhraseSpec, sub_seed: u64, tmp_name: &str) -> Result<
         let (raw, rate) = speech::espeak_synth(spec, &ctx.tmp.join(tmp_name))?;
         let margin = (rate as usize) / 100;
         let trimmed = speech::trim_silence(&raw, margin);
-        crate::audio::resample(trimmed, rate, sr)
+        stylegestures::audio::resample(trimmed, rate, sr)
     } else {
         let raw = procedural::synth_phrase(spec, &mut Pcg32::new(sub_seed), sr);
         speech::trim_silence(&raw, sr as usize / 100).to_vec()
@@ -307,9 +307,9 @@ fn make_file(ctx: &Ctx, i: usize) -> FileResult {
 
     // 4. Files.
     let wav_path = ctx.audio_dir.join(format!("{name}.wav"));
-    crate::fsutil::write_atomic(&wav_path, &encode_wav(&signal, sr)?)?;
+    stylegestures::fsutil::write_atomic(&wav_path, &encode_wav(&signal, sr)?)?;
     let bvh_path = ctx.bvh_dir.join(format!("{name}.bvh"));
-    crate::fsutil::write_atomic(&bvh_path, bvh.to_bvh_string().as_bytes())?;
+    stylegestures::fsutil::write_atomic(&bvh_path, bvh.to_bvh_string().as_bytes())?;
 
     let phrases = placed
         .iter()
@@ -407,8 +407,8 @@ fn make_in(
     audio_dir: PathBuf,
     bvh_dir: PathBuf,
 ) -> Result<DemoReport> {
-    let skel =
-        Bvh::parse(crate::import_model::GENEA_SKELETON_BVH).context("bundled GENEA skeleton")?;
+    let skel = Bvh::parse(stylegestures::import_model::GENEA_SKELETON_BVH)
+        .context("bundled GENEA skeleton")?;
 
     // Speech engine.
     let version = if opts.force_procedural {
@@ -514,7 +514,7 @@ fn make_in(
     let heldout: Vec<String> = (ctx.heldout_from..opts.files).map(file_name).collect();
     let mut held_txt = heldout.join("\n");
     held_txt.push('\n');
-    crate::fsutil::write_atomic(&dir.join("heldout.txt"), held_txt.as_bytes())?;
+    stylegestures::fsutil::write_atomic(&dir.join("heldout.txt"), held_txt.as_bytes())?;
 
     let espeak_version = if use_espeak { version } else { None };
     let manifest = ManifestJson {
@@ -544,7 +544,7 @@ fn make_in(
         entries,
     };
     let json = serde_json::to_string_pretty(&manifest)?;
-    crate::fsutil::write_atomic(&dir.join("manifest.json"), json.as_bytes())?;
+    stylegestures::fsutil::write_atomic(&dir.join("manifest.json"), json.as_bytes())?;
     let readme = readme_text(
         opts,
         use_espeak,
@@ -553,7 +553,7 @@ fn make_in(
         &heldout,
         ctx.voices.len(),
     );
-    crate::fsutil::write_atomic(&dir.join("README.md"), readme.as_bytes())?;
+    stylegestures::fsutil::write_atomic(&dir.join("README.md"), readme.as_bytes())?;
 
     Ok(DemoReport {
         files: opts.files,
@@ -638,9 +638,12 @@ Offsets from the skeleton's neutral pose (arms down):\n\
    circle: the hand traces a loop; push: the arm thrusts forward as the elbow extends), a ready\n\
    pose in gesture space, the minimum time between strokes (0.3-0.6 s) and an amplitude scale\n\
    (0.8-1.2). The same audio could thus come with many motions (one-to-many).\n\
-3. The active hand(s) rise to the ready pose from 0.3 s before the phrase, hold it until 0.2 s\n\
+3. The active hand(s) rise to the ready pose from 0.2 s before the phrase, hold it until 0.2 s\n\
    after (through pauses under 0.5 s) and return to rest; critically damped smoothing (2 x 70 ms).\n\
-4. A stroke at each chosen onset in the phrase: kernel (d/tau)^2 exp(2(1 - d/tau)) (tau 0.11-0.2 s\n\
+   While active, the arm also follows the loudness L syllable by syllable: drive =\n\
+   clamp((L - noise - 12 dB) / 25 dB, 0, 1), smoothed 2 x 50 ms, times (10, 6, 0, 18, 6, 0) deg\n\
+   of (shoulder flexion, abduction, twist, elbow, wrist flexion, wrist deviation).\n\
+4. A stroke at each chosen onset in the phrase: kernel (d/tau)^2 exp(2(1 - d/tau)) (tau 0.18-0.26 s\n\
    by shape) peaking 30 ms after the onset, amplitude clamp((L + 42)/30, 0.15, 1) x scale x\n\
    U(0.85, 1.15) where L is the peak loudness (dBFS) in the 150 ms after the onset. Each stroke\n\
    also nods the head slightly.\n\

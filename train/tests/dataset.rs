@@ -4,12 +4,13 @@
 use std::path::{Path, PathBuf};
 use stylegestures::audio::{read_wav, write_wav_i16, Audio};
 use stylegestures::bvh::Bvh;
-use stylegestures::dataset::{Dataset, DatasetConfig, Sequence};
 use stylegestures::pose::{self, PoseLayout, GENEA_JOINTS};
 use stylegestures_runtime::rng::Pcg32;
+use stylegestures_train::dataset::{Dataset, DatasetConfig, Sequence};
 
 fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    // The workspace root: the fixtures are shared with the host crate's tests.
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
 }
 
 // ---------------------------------------------------------------------------------------

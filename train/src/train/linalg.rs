@@ -50,7 +50,7 @@ pub fn qr_q(a: &[f64], n: usize) -> Vec<f64> {
 }
 
 /// `a = P L U` with partial pivoting: returns `(perm, l, u)` where row `i` of `P` has its 1 in
-/// column `perm[i]` (the convention of [`crate::flow_params::StepParams::perm`]), `l` is unit
+/// column `perm[i]` (the convention of [`stylegestures::flow_params::StepParams::perm`]), `l` is unit
 /// lower triangular and `u` upper triangular (both full `n x n`).
 pub fn lu_pivot(a: &[f64], n: usize) -> (Vec<usize>, Vec<f64>, Vec<f64>) {
     assert_eq!(a.len(), n * n);

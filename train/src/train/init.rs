@@ -13,7 +13,7 @@ use stylegestures_runtime::rng::Pcg32;
 
 use super::config::TrainConfig;
 use super::linalg::{lu_pivot, qr_q};
-use crate::flow_params::{FlowParams, RnnParams, StepParams};
+use stylegestures::flow_params::{FlowParams, RnnParams, StepParams};
 
 pub fn init_params(
     cfg: &TrainConfig,

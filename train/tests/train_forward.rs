@@ -1,6 +1,5 @@
 //! The training model against the reference: fixture A's NLL per sequence, and the exact
 //! round trip FlowParams -> burn modules -> FlowParams.
-#![cfg(feature = "train")]
 
 use std::path::PathBuf;
 
@@ -8,11 +7,12 @@ use stylegestures::flow_params::FlowParams;
 use stylegestures::import::load_state_dict;
 use stylegestures::npyio::read_npz;
 use stylegestures::torch_flow::{flow_from_state_dict, TorchLayout};
-use stylegestures::train::{model::TrainFlow, nll_of_params, run::device};
+use stylegestures_train::train::{model::TrainFlow, nll_of_params, run::device};
 use stylegestures_weights::{CellType, Prior};
 
 fn dir(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    // The workspace root: the fixtures are shared with the host crate's tests.
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
         .join("tests/fixtures/stylegestures")
         .join(name)
 }

@@ -1,12 +1,12 @@
 //! Training config (TOML / hparams JSON), the Noam schedule and the checkpoint file.
-#![cfg(feature = "train")]
 
 use std::path::PathBuf;
 
-use stylegestures::train::{optim::noam_lr, Cell, PriorKind, TrainConfig, TrainDevice};
+use stylegestures_train::train::{optim::noam_lr, Cell, PriorKind, TrainConfig, TrainDevice};
 
 fn dir(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    // The workspace root: the fixtures are shared with the host crate's tests.
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
         .join("tests/fixtures/stylegestures")
         .join(name)
 }

@@ -1,7 +1,7 @@
 //! Training of the MoGlow flow with burn (CPU `flex` backend).
 //!
 //! * [`model`]: the flow as burn modules ([`TrainFlow`]), conversions to and from
-//!   [`FlowParams`](crate::flow_params::FlowParams).
+//!   [`FlowParams`](stylegestures::flow_params::FlowParams).
 //! * [`init`]: random initial parameters; [`linalg`]: the QR / LU it needs.
 //! * [`optim`]: Adam, the Noam schedule, gradient clipping.
 //! * [`config`]: [`TrainConfig`] (TOML or the StyleGestures hparams JSON).

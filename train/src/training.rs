@@ -2,12 +2,12 @@
 //! samples written during training.
 
 use crate::dataset::{Dataset, DatasetConfig};
-use crate::export::{build_blob, BlobMeta, Quant, SkeletonMeta};
-use crate::flow_params::FlowParams;
 use crate::train::{self, BatchSource, TrainBatch, TrainConfig, TrainSummary};
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use stylegestures::export::{build_blob, BlobMeta, Quant, SkeletonMeta};
+use stylegestures::flow_params::FlowParams;
 use stylegestures_runtime::rng::Pcg32;
 
 /// The dataset as the training loop sees it. With `zero_control` the speech features are
@@ -266,12 +266,12 @@ pub fn run_training(
             );
         }
     }
-    crate::fsutil::write_atomic(
+    stylegestures::fsutil::write_atomic(
         &RunData::path(run_dir),
         serde_json::to_string_pretty(&run_data)?.as_bytes(),
     )?;
     let sample_audio = match run_data.heldout.first() {
-        Some(name) => Some(crate::audio::read_wav(
+        Some(name) => Some(stylegestures::audio::read_wav(
             &data_dir.join("audio").join(format!("{name}.wav")),
         )?),
         None => None,
@@ -282,11 +282,11 @@ pub fn run_training(
             return Ok(());
         };
         let blob = build_blob(params, &run_data.blob_meta(params)?, Quant::F32)?;
-        let model = crate::synthesis::model(&blob)?;
-        let poses = crate::synthesis::synth_audio(&model, audio, 0, 1.0)?;
-        let text = crate::bvh_out::poses_to_bvh(&model, &poses)?;
+        let model = stylegestures::synthesis::model(&blob)?;
+        let poses = stylegestures::synthesis::synth_audio(&model, audio, 0, 1.0)?;
+        let text = stylegestures::bvh_out::poses_to_bvh(&model, &poses)?;
         std::fs::create_dir_all(&samples_dir)?;
-        crate::fsutil::write_atomic(
+        stylegestures::fsutil::write_atomic(
             &samples_dir.join(format!("step_{step:07}.bvh")),
             text.as_bytes(),
         )
@@ -307,4 +307,14 @@ pub fn export_run(run_dir: &Path, quant: Quant) -> Result<Vec<u8>> {
         run_dir
     })?;
     build_blob(&params, &run_data.blob_meta(&params)?, quant)
+}
+
+/// Seconds per training step of the original PyTorch code (K 4, H 64, batch 80 x 95 frames,
+/// one thread) on the development machine, quiet; printed by `bench` for scale
+/// (tests/fixtures/stylegestures/timings.json has the measurements).
+pub const PYTORCH_STEP_S: [f64; 2] = [1.07, 1.20];
+
+/// Whether `path` is a training run folder or checkpoint file (not a weight blob).
+pub fn is_run(path: &Path) -> bool {
+    path.is_dir() || path.extension().is_some_and(|e| e == "sgtrain")
 }

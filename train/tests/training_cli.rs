@@ -1,7 +1,7 @@
 //! The training workflow end to end on a tiny synthetic dataset: make-demo-data -> train ->
 //! resume -> export -> synth, and the likelihood of a checkpoint equals that of its blob.
-#![cfg(feature = "train")]
 
+#[path = "../../tests/common/mod.rs"]
 mod common;
 use common::{exe, run_ok};
 use std::path::Path;
@@ -17,7 +17,7 @@ fn tiny_config(dir: &Path, steps: u64) -> std::path::PathBuf {
     p
 }
 
-/// `stylegestures train --data DATA --out RUN --config CFG`.
+/// `stylegestures-train train --data DATA --out RUN --config CFG`.
 fn train_cmd(data: &Path, run: &Path, cfg: &Path) -> std::process::Command {
     let mut c = exe();
     c.arg("train")
@@ -70,18 +70,17 @@ fn demo_data_train_export_synth() {
             .arg(&blob)
             .args(["--quant", "f32"]),
     );
-    let out = dir.path().join("out.bvh");
-    let wav = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/speech.wav");
-    run_ok(
-        exe()
-            .arg("synth")
-            .arg(&wav)
-            .arg("--model")
-            .arg(&blob)
-            .arg("-o")
-            .arg(&out),
-    );
-    let bvh = stylegestures::bvh::Bvh::parse(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    // The exported blob synthesises (what `stylegestures synth --model` does; that binary is
+    // the host crate's, tested in tests/cli.rs).
+    let wav = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../examples/speech.wav"
+    ));
+    let bytes = std::fs::read(&blob).unwrap();
+    let model = stylegestures::synthesis::model(&bytes).unwrap();
+    let poses = stylegestures::synthesis::synth_wav(&model, wav, 0, 1.0).unwrap();
+    let text = stylegestures::bvh_out::poses_to_bvh(&model, &poses).unwrap();
+    let bvh = stylegestures::bvh::Bvh::parse(&text).unwrap();
     assert_eq!(bvh.frames(), 81);
 
     // A failed export leaves an existing file untouched.

@@ -249,7 +249,7 @@ pub fn espeak_synth(spec: &PhraseSpec, wav: &Path) -> Result<(Vec<f32>, u32)> {
             String::from_utf8_lossy(&out.stderr).trim()
         );
     }
-    let audio = crate::audio::read_wav(wav);
+    let audio = stylegestures::audio::read_wav(wav);
     let _ = std::fs::remove_file(wav);
     let audio = audio?;
     if audio.samples.is_empty() {

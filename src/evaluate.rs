@@ -1,0 +1,175 @@
+//! Does the motion go with the speech? The speech/pause arm-motion ratio of a model's samples,
+//! and of the ground truth where there is one.
+//!
+//! The measure (the one the issues quote):
+//! - audio loudness: RMS of each 50 ms frame (20 fps) of the mono signal;
+//! - speech frames: frame t and its two neighbours on each side are all above -40 dBFS RMS
+//!   (0.01); pause frames: no frame within 0.75 s (15 frames) is above it;
+//! - motion: arm displacement over 0.25 s, the summed absolute change of every rotation
+//!   channel of the Arm, ForeArm and Hand joints (both sides, BVH Euler degrees) between
+//!   frames t and t + 5 at 20 fps;
+//! - the ratio: mean motion in speech frames over mean motion in pause frames.
+//!
+//! Ground-truth BVHs at a multiple of 20 fps are decimated to 20 fps first (every k-th frame).
+
+use crate::audio::{read_wav, Audio};
+use crate::bvh::Bvh;
+use anyhow::{bail, Context, Result};
+use std::path::{Path, PathBuf};
+use stylegestures_runtime::Model;
+
+/// Frame rate of the measure.
+pub const FPS: f64 = 20.0;
+/// Loudness threshold of a speech frame (RMS, linear; -40 dBFS).
+pub const SPEECH_RMS: f64 = 0.01;
+/// Displacement lag, frames (0.25 s).
+pub const LAG: usize = 5;
+/// Neighbours on each side that must be loud for a speech frame.
+const SPEECH_HALF_WIDTH: usize = 2;
+/// Frames on each side that must be quiet for a pause frame (0.75 s).
+const PAUSE_HALF_WIDTH: usize = 15;
+/// Fewest speech and pause frames for a ratio.
+const MIN_FRAMES: usize = 20;
+
+/// RMS of each 50 ms frame of `audio` (frame i covers samples [i hop, (i + 1) hop)).
+pub fn frame_rms(audio: &Audio) -> Vec<f64> {
+    let hop = audio.sample_rate as f64 / FPS;
+    let n = (audio.samples.len() as f64 / hop) as usize;
+    (0..n)
+        .map(|i| {
+            let a = (i as f64 * hop) as usize;
+            let b = (((i + 1) as f64 * hop) as usize).min(audio.samples.len());
+            let ms = audio.samples[a..b]
+                .iter()
+                .map(|&x| (x as f64) * (x as f64))
+                .sum::<f64>()
+                / (b - a).max(1) as f64;
+            ms.sqrt()
+        })
+        .collect()
+}
+
+/// The arm rotation channels (Arm, ForeArm, Hand joints) of every frame.
+pub fn arm_channels(bvh: &Bvh) -> Vec<Vec<f64>> {
+    let cols: Vec<usize> = bvh
+        .joints
+        .iter()
+        .filter(|j| ["Arm", "Hand"].iter().any(|k| j.name.contains(k)))
+        .filter_map(|j| j.rotation_columns())
+        .flatten()
+        .collect();
+    (0..bvh.frames())
+        .map(|f| cols.iter().map(|&c| bvh.frame(f)[c]).collect())
+        .collect()
+}
+
+/// The speech/pause ratio of `arms` (20 fps rows) against the loudness `rms` (20 fps).
+pub fn speech_pause_ratio(rms: &[f64], arms: &[Vec<f64>]) -> Result<f64> {
+    let n = rms.len().min(arms.len()).saturating_sub(LAG);
+    let loud: Vec<bool> = rms.iter().map(|&r| r > SPEECH_RMS).collect();
+    let window =
+        |i: usize, half: usize| &loud[i.saturating_sub(half)..(i + half + 1).min(loud.len())];
+    let (mut speech, mut pause) = ((0.0, 0usize), (0.0, 0usize));
+    for i in 0..n {
+        let motion: f64 = arms[i + LAG]
+            .iter()
+            .zip(&arms[i])
+            .map(|(a, b)| (a - b).abs())
+            .sum();
+        if window(i, SPEECH_HALF_WIDTH).iter().all(|&l| l) {
+            speech = (speech.0 + motion, speech.1 + 1);
+        } else if !window(i, PAUSE_HALF_WIDTH).iter().any(|&l| l) {
+            pause = (pause.0 + motion, pause.1 + 1);
+        }
+    }
+    if speech.1 < MIN_FRAMES || pause.1 < MIN_FRAMES {
+        bail!(
+            "too few speech ({}) or pause ({}) frames for a ratio (need {MIN_FRAMES} of each: \
+             pauses of at least 1.5 s)",
+            speech.1,
+            pause.1
+        );
+    }
+    Ok((speech.0 / speech.1 as f64) / (pause.0 / pause.1 as f64).max(1e-9))
+}
+
+/// `bvh` at 20 fps (every k-th frame; it is an error unless its rate is a multiple of 20).
+pub fn at_measure_rate(bvh: &Bvh) -> Result<Bvh> {
+    crate::pose::decimate(bvh, FPS)
+}
+
+/// The ratios of one speech file.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FileRatios {
+    pub file: PathBuf,
+    /// The ground truth's ratio, where there is a BVH for the file.
+    pub ground_truth: Option<f64>,
+    /// The model's ratio, one per seed.
+    pub model: Vec<f64>,
+}
+
+impl FileRatios {
+    pub fn mean(&self) -> f64 {
+        self.model.iter().sum::<f64>() / self.model.len().max(1) as f64
+    }
+}
+
+/// Samples `model` on `wav` for each seed at `temperature` and scores each sample; with
+/// `truth`, scores that BVH too.
+pub fn evaluate_file(
+    model: &Model<'_>,
+    wav: &Path,
+    truth: Option<&Path>,
+    seeds: &[u64],
+    temperature: f32,
+) -> Result<FileRatios> {
+    let audio = read_wav(wav)?;
+    let rms = frame_rms(&audio);
+    let ground_truth = match truth {
+        Some(path) => {
+            let bvh = at_measure_rate(&Bvh::from_file(path)?)
+                .with_context(|| format!("{}", path.display()))?;
+            Some(
+                speech_pause_ratio(&rms, &arm_channels(&bvh))
+                    .with_context(|| format!("{}", path.display()))?,
+            )
+        }
+        None => None,
+    };
+    let model_fps = model.blob().features.fps as f64;
+    if (model_fps - FPS).abs() > 1e-6 {
+        bail!("the model runs at {model_fps} fps; the measure needs 20 fps");
+    }
+    let model_ratios = seeds
+        .iter()
+        .map(|&seed| {
+            let poses = crate::synthesis::synth_audio(model, &audio, seed, temperature)?;
+            let bvh = crate::bvh_out::poses_to_motion(model, &poses)?;
+            speech_pause_ratio(&rms, &arm_channels(&bvh))
+        })
+        .collect::<Result<Vec<_>>>()
+        .with_context(|| format!("{}", wav.display()))?;
+    Ok(FileRatios {
+        file: wav.to_path_buf(),
+        ground_truth,
+        model: model_ratios,
+    })
+}
+
+/// The held-out files of a `make-demo-data`-style folder (`heldout.txt`), as (wav, bvh) pairs.
+pub fn heldout_pairs(data_dir: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
+    let list = data_dir.join("heldout.txt");
+    let text = std::fs::read_to_string(&list)
+        .with_context(|| format!("{}: cannot read the held-out list", list.display()))?;
+    Ok(text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+        .map(|name| {
+            (
+                data_dir.join("audio").join(format!("{name}.wav")),
+                data_dir.join("bvh").join(format!("{name}.bvh")),
+            )
+        })
+        .collect())
+}

@@ -1,0 +1,262 @@
+//! The `stylegestures-train` command line: argument parsing and printing only; the work is in
+//! the library. Synthesis and everything else that needs no training stack is in the
+//! `stylegestures` binary, which hands these commands on to this one.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use stylegestures::export::Quant;
+use stylegestures::fsutil;
+use stylegestures_train::{demo, train, training};
+
+#[derive(Parser)]
+#[command(
+    name = "stylegestures-train",
+    version,
+    about = "Training for stylegestures: demo data, train, export, held-out and checkpoint likelihoods"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Train a model on a BVH + WAV dataset (DIR/bvh/NAME.bvh with DIR/audio/NAME.wav).
+    Train {
+        #[arg(long)]
+        data: PathBuf,
+        /// Run folder: config, log.jsonl, checkpoint, samples/.
+        #[arg(long)]
+        out: PathBuf,
+        /// TOML config (defaults: the GENEA entry, K 16, H 512, batch 80, 80k steps), or a
+        /// StyleGestures hparams JSON.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Continue from the run's latest checkpoint, exactly as if never interrupted.
+        #[arg(long)]
+        resume: bool,
+        /// Override the config's number of steps.
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Ablation: replace the speech features by zeros.
+        #[arg(long)]
+        zero_control: bool,
+        /// Override the config's device: cpu (burn flex, one thread) or wgpu (GPU; needs a
+        /// build with `--features wgpu`).
+        #[arg(long, value_enum)]
+        device: Option<train::TrainDevice>,
+    },
+    /// Held-out NLL (bits per frame) of a run's latest checkpoint on its data set's held-out
+    /// files, prepared as in training; prints JSON.
+    HeldoutNll {
+        run: PathBuf,
+        /// The data folder the run was trained on.
+        #[arg(long)]
+        data: PathBuf,
+        /// Probability of masking each past pose, as in training. Default: the run's own
+        /// (0.4 in the GENEA config), which with the default seed reproduces the logged
+        /// `val_nll`; 0 scores with every past pose visible (the logged `val_nll_clean`).
+        #[arg(long)]
+        pose_dropout: Option<f64>,
+        /// Seed of the dropout masks (the same seed gives two runs the same masks).
+        #[arg(long, default_value_t = train::VALIDATION_MASK_SEED)]
+        seed: u64,
+    },
+    /// Export a training run's latest checkpoint as a weight blob.
+    Export {
+        run: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[arg(long, value_enum, default_value_t = Quant::Int8)]
+        quant: Quant,
+    },
+    /// Write a synthetic speaker's speech WAVs and matching gesture BVHs (a training test bed).
+    MakeDemoData {
+        dir: PathBuf,
+        /// Number of WAV/BVH pairs.
+        #[arg(long, default_value_t = 24)]
+        files: usize,
+        /// Length of each file in seconds.
+        #[arg(long, default_value_t = 40.0)]
+        seconds: f32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Audio sample rate of the WAVs.
+        #[arg(long, default_value_t = 16000)]
+        sample_rate: u32,
+        /// Use the procedural speech-like audio even where espeak-ng is installed.
+        #[arg(long)]
+        procedural: bool,
+        /// White noise (degrees, standard deviation) on every rotation channel, like the
+        /// jitter of motion capture.
+        #[arg(long, default_value_t = demo::DEFAULT_POSE_NOISE_DEG)]
+        pose_noise_deg: f64,
+    },
+    /// Likelihood (bits per frame, per sequence) of poses X (B x D x T .npy) given COND
+    /// (B x cond x T), from a training run folder / checkpoint file or a weight blob.
+    Nll {
+        #[arg(long)]
+        model: PathBuf,
+        #[arg(long)]
+        x: PathBuf,
+        #[arg(long)]
+        cond: PathBuf,
+    },
+    /// Seconds per training step on random data (K 4, H 64, batch 80, 95 frames unless
+    /// --config), with the original PyTorch code's figure for scale.
+    Bench {
+        /// Config of the training benchmark (TOML or hparams JSON).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Training steps to time (after one warm-up step).
+        #[arg(long, default_value_t = 5)]
+        train_steps: usize,
+        /// Accepted for `stylegestures bench --train`, which hands its arguments on.
+        #[arg(long, hide = true)]
+        train: bool,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Train {
+            data,
+            out,
+            config,
+            resume,
+            steps,
+            zero_control,
+            device,
+        } => {
+            let mut cfg = match &config {
+                Some(p) => train::TrainConfig::from_file(p)?,
+                None => train::TrainConfig::default(),
+            };
+            if let Some(d) = device {
+                cfg.device = d;
+                cfg.validate()?;
+            }
+            let opts = training::TrainOptions {
+                resume,
+                zero_control,
+                steps,
+            };
+            let s = training::run_training(&data, &out, &cfg, &opts)?;
+            eprintln!(
+                "trained steps {}..{} ({:.2} steps/s); run in {}",
+                s.start_step,
+                s.final_step,
+                s.steps_per_s,
+                out.display()
+            );
+        }
+        Command::HeldoutNll {
+            run,
+            data,
+            pose_dropout,
+            seed,
+        } => {
+            let r = training::heldout_nll(&run, &data, pose_dropout, seed)?;
+            println!("{}", serde_json::to_string(&r)?);
+        }
+        Command::Export { run, output, quant } => {
+            let blob = training::export_run(&run, quant)?;
+            fsutil::write_atomic(&output, &blob)?;
+            eprintln!("wrote {} ({} bytes)", output.display(), blob.len());
+        }
+        Command::MakeDemoData {
+            dir,
+            files,
+            seconds,
+            seed,
+            sample_rate,
+            procedural,
+            pose_noise_deg,
+        } => {
+            let opts = demo::DemoOptions {
+                files,
+                seconds_per_file: seconds,
+                seed,
+                sample_rate,
+                force_procedural: procedural,
+                pose_noise_deg,
+            };
+            let r = demo::make_demo_data(&dir, &opts)?;
+            eprintln!(
+                "wrote {} files ({:.0} s of speech) to {} using {}",
+                r.files,
+                r.total_seconds,
+                dir.display(),
+                r.espeak_version.as_deref().map_or(
+                    "the procedural fallback (espeak-ng not used)".to_string(),
+                    |v| format!("espeak-ng {v}")
+                )
+            );
+        }
+        Command::Nll { model, x, cond } => {
+            let input = stylegestures::likelihood::NllInputs::read(&x, &cond)?;
+            let nll = nll_of(&model, &input)?;
+            println!("{}", serde_json::json!({ "nll": nll }));
+        }
+        Command::Bench {
+            config,
+            train_steps,
+            json,
+            ..
+        } => bench_train(config.as_deref(), train_steps, json)?,
+    }
+    Ok(())
+}
+
+/// nll from a run folder / checkpoint (burn), or from a blob (the host's f64 oracle).
+fn nll_of(model: &Path, input: &stylegestures::likelihood::NllInputs) -> Result<Vec<f64>> {
+    let (x, cond, b, t) = (&input.x, &input.cond, input.batch, input.frames);
+    if training::is_run(model) {
+        let (params, _) = train::load_run_params(model)?;
+        return Ok(train::nll_of_params(&params, x, cond, b, t));
+    }
+    let bytes = stylegestures::synthesis::load_model_bytes(Some(model))?;
+    let m = stylegestures::synthesis::model(&bytes)?;
+    stylegestures::likelihood::nll(&m, x, cond, b, t)
+        .with_context(|| format!("{}", model.display()))
+}
+
+/// Seconds per training step on random data, with the original PyTorch figure for scale.
+fn bench_train(config: Option<&Path>, steps: usize, json: bool) -> Result<()> {
+    let mut cfg = match config {
+        Some(p) => train::TrainConfig::from_file(p)?,
+        None => train::TrainConfig {
+            k: 4,
+            hidden: 64,
+            batch_size: 80,
+            window: 95,
+            ..Default::default()
+        },
+    };
+    cfg.progress = false;
+    let steps = steps.max(1);
+    let mut t = train::bench_train_steps(&cfg, cfg.batch_size, cfg.window, steps)?;
+    t.sort_by(|a, b| a.total_cmp(b));
+    let median = t[t.len() / 2];
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({"train_step_s_median": median, "steps": t.len(), "k": cfg.k, "hidden": cfg.hidden, "batch": cfg.batch_size, "frames": cfg.window, "pytorch_reference_s": training::PYTORCH_STEP_S})
+        );
+    } else {
+        println!("training step (K {}, H {}, batch {}, {} frames): median {:.3} s over {} steps ({:.2} steps/s)", cfg.k, cfg.hidden, cfg.batch_size, cfg.window, median, t.len(), 1.0 / median);
+        let [lo, hi] = training::PYTORCH_STEP_S;
+        println!("original PyTorch code, same machine, 1 thread (K 4, H 64, batch 80, 95 frames): {lo:.2}-{hi:.2} s per step");
+    }
+    Ok(())
+}
+
+fn main() {
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
