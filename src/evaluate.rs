@@ -11,9 +11,14 @@
 //! - the ratio: mean motion in speech frames over mean motion in pause frames.
 //!
 //! Ground-truth BVHs at a multiple of 20 fps are decimated to 20 fps first (every k-th frame).
+//!
+//! Beside it, from joint positions ([`crate::motion_stats`]): the mean jerk of the samples and
+//! of the ground truth, and the Hellinger distance between their root-relative speed
+//! histograms (1 cm/s bins to 50 cm/s).
 
 use crate::audio::{read_wav, Audio};
 use crate::bvh::Bvh;
+use crate::motion_stats::{hellinger, jerk_and_speeds};
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use stylegestures_runtime::Model;
@@ -98,19 +103,59 @@ pub fn at_measure_rate(bvh: &Bvh) -> Result<Bvh> {
     crate::pose::decimate(bvh, FPS)
 }
 
-/// The ratios of one speech file.
+/// The figures of one speech file.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct FileRatios {
     pub file: PathBuf,
-    /// The ground truth's ratio, where there is a BVH for the file.
+    /// The ground truth's speech/pause ratio, where there is a BVH for the file.
     pub ground_truth: Option<f64>,
-    /// The model's ratio, one per seed.
+    /// The model's speech/pause ratio, one per seed.
     pub model: Vec<f64>,
+    /// The ground truth's mean jerk (BVH units per s^3, at 20 fps).
+    pub ground_truth_jerk: Option<f64>,
+    /// The samples' mean jerk, one per seed.
+    pub model_jerk: Vec<f64>,
+    /// Hellinger distance of each sample's speed histogram to the ground truth's (empty
+    /// without a ground truth).
+    pub speed_hellinger: Vec<f64>,
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
 impl FileRatios {
+    /// The mean speech/pause ratio of the samples.
     pub fn mean(&self) -> f64 {
-        self.model.iter().sum::<f64>() / self.model.len().max(1) as f64
+        mean(&self.model)
+    }
+
+    /// One line for a person: the ratios, jerks and the speed-histogram distance.
+    pub fn summary_line(&self) -> String {
+        let ratios = self
+            .model
+            .iter()
+            .map(|x| format!("{x:.2}"))
+            .collect::<Vec<_>>()
+            .join(" ");
+        let lowest = self.model.iter().copied().fold(f64::INFINITY, f64::min);
+        match (self.ground_truth, self.ground_truth_jerk) {
+            (Some(g), Some(gj)) => format!(
+                "{}: speech/pause ground truth {g:.2}, model {ratios} (mean {:.2}, lowest {:.0}% of \
+                 the ground truth); jerk ground truth {gj:.0}, model {:.0}; speed Hellinger {:.3}",
+                self.file.display(),
+                self.mean(),
+                100.0 * lowest / g,
+                mean(&self.model_jerk),
+                mean(&self.speed_hellinger),
+            ),
+            _ => format!(
+                "{}: speech/pause model {ratios} (mean {:.2}); jerk {:.0}",
+                self.file.display(),
+                self.mean(),
+                mean(&self.model_jerk),
+            ),
+        }
     }
 }
 
@@ -125,14 +170,13 @@ pub fn evaluate_file(
 ) -> Result<FileRatios> {
     let audio = read_wav(wav)?;
     let rms = frame_rms(&audio);
-    let ground_truth = match truth {
+    let truth = match truth {
         Some(path) => {
             let bvh = at_measure_rate(&Bvh::from_file(path)?)
                 .with_context(|| format!("{}", path.display()))?;
-            Some(
-                speech_pause_ratio(&rms, &arm_channels(&bvh))
-                    .with_context(|| format!("{}", path.display()))?,
-            )
+            let ratio = speech_pause_ratio(&rms, &arm_channels(&bvh))
+                .with_context(|| format!("{}", path.display()))?;
+            Some((ratio, jerk_and_speeds(&bvh)))
         }
         None => None,
     };
@@ -140,20 +184,29 @@ pub fn evaluate_file(
     if (model_fps - FPS).abs() > 1e-6 {
         bail!("the model runs at {model_fps} fps; the measure needs 20 fps");
     }
-    let model_ratios = seeds
-        .iter()
-        .map(|&seed| {
+    let mut out = FileRatios {
+        file: wav.to_path_buf(),
+        ground_truth: truth.as_ref().map(|t| t.0),
+        model: Vec::new(),
+        ground_truth_jerk: truth.as_ref().map(|t| t.1 .0),
+        model_jerk: Vec::new(),
+        speed_hellinger: Vec::new(),
+    };
+    for &seed in seeds {
+        let sample = (|| {
             let poses = crate::synthesis::synth_audio(model, &audio, seed, temperature)?;
             let bvh = crate::bvh_out::poses_to_motion(model, &poses)?;
-            speech_pause_ratio(&rms, &arm_channels(&bvh))
-        })
-        .collect::<Result<Vec<_>>>()
-        .with_context(|| format!("{}", wav.display()))?;
-    Ok(FileRatios {
-        file: wav.to_path_buf(),
-        ground_truth,
-        model: model_ratios,
-    })
+            Ok::<_, anyhow::Error>((speech_pause_ratio(&rms, &arm_channels(&bvh))?, bvh))
+        })()
+        .with_context(|| format!("{}, seed {seed}", wav.display()))?;
+        let (jerk, speeds) = jerk_and_speeds(&sample.1);
+        out.model.push(sample.0);
+        out.model_jerk.push(jerk);
+        if let Some((_, (_, truth_speeds))) = &truth {
+            out.speed_hellinger.push(hellinger(&speeds, truth_speeds));
+        }
+    }
+    Ok(out)
 }
 
 /// The held-out files of a `make-demo-data`-style folder (`heldout.txt`), as (wav, bvh) pairs.
@@ -172,4 +225,69 @@ pub fn heldout_pairs(data_dir: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
             )
         })
         .collect())
+}
+
+/// Scores the held-out files of `data` (with their ground truth) and then each of `wavs`,
+/// calling `on_file` as each is done.
+pub fn evaluate_all(
+    model: &Model<'_>,
+    data: Option<&Path>,
+    wavs: &[PathBuf],
+    seeds: &[u64],
+    temperature: f32,
+    mut on_file: impl FnMut(&FileRatios),
+) -> Result<Vec<FileRatios>> {
+    let mut files: Vec<(PathBuf, Option<PathBuf>)> = Vec::new();
+    if let Some(d) = data {
+        files.extend(heldout_pairs(d)?.into_iter().map(|(w, b)| (w, Some(b))));
+    }
+    files.extend(wavs.iter().map(|w| (w.clone(), None)));
+    files
+        .iter()
+        .map(|(wav, truth)| {
+            let r = evaluate_file(model, wav, truth.as_deref(), seeds, temperature)?;
+            on_file(&r);
+            Ok(r)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 200 frames: speech in [60, 120), pauses elsewhere; one arm channel moving by `speech`
+    /// per frame in speech and `pause` per frame elsewhere (a zig-zag, so displacement over
+    /// 5 frames is one step's size).
+    fn scene(speech: f64, pause: f64) -> (Vec<f64>, Vec<Vec<f64>>) {
+        let rms: Vec<f64> = (0..200)
+            .map(|i| if (60..120).contains(&i) { 0.1 } else { 0.001 })
+            .collect();
+        let arms = (0..200)
+            .map(|i| {
+                let step = if (60..120).contains(&i) { speech } else { pause };
+                vec![if i % 2 == 0 { 0.0 } else { step }]
+            })
+            .collect();
+        (rms, arms)
+    }
+
+    #[test]
+    fn ratio_of_speech_to_pause_motion() {
+        let (rms, arms) = scene(4.0, 1.0);
+        let r = speech_pause_ratio(&rms, &arms).unwrap();
+        // Frames whose 5-frame displacement straddles a boundary mix the two sizes; all
+        // others give exactly 4 (speech) and 1 (pause).
+        assert!((r - 4.0).abs() < 0.3, "ratio {r}");
+        let (rms, arms) = scene(1.0, 1.0);
+        assert!((speech_pause_ratio(&rms, &arms).unwrap() - 1.0).abs() < 0.1);
+    }
+
+    #[test]
+    fn too_little_speech_or_pause_is_an_error() {
+        let rms = vec![0.1; 100];
+        let arms = vec![vec![0.0]; 100];
+        assert!(speech_pause_ratio(&rms, &arms).is_err());
+        assert!(speech_pause_ratio(&[], &[]).is_err());
+    }
 }

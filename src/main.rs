@@ -222,39 +222,12 @@ fn run(cli: Cli) -> Result<()> {
             let bytes = synthesis::load_model_bytes(model.as_deref())?;
             let m = synthesis::model(&bytes)?;
             let seeds: Vec<u64> = (0..seeds).collect();
-            let mut files: Vec<(PathBuf, Option<PathBuf>)> = Vec::new();
-            if let Some(d) = &data {
-                for (w, b) in evaluate::heldout_pairs(d)? {
-                    files.push((w, Some(b)));
-                }
-            }
-            files.extend(wav.into_iter().map(|w| (w, None)));
-            let mut results = Vec::new();
-            for (w, truth) in &files {
-                let r = evaluate::evaluate_file(&m, w, truth.as_deref(), &seeds, temperature)?;
-                if !json {
-                    let model_part = r
-                        .model
-                        .iter()
-                        .map(|x| format!("{x:.2}"))
-                        .collect::<Vec<_>>()
-                        .join(" ");
-                    match r.ground_truth {
-                        Some(g) => println!(
-                            "{}: ground truth {g:.2}, model {model_part} (mean {:.2}, lowest {:.0}% of the ground truth)",
-                            w.display(),
-                            r.mean(),
-                            100.0 * r.model.iter().copied().fold(f64::INFINITY, f64::min) / g
-                        ),
-                        None => println!(
-                            "{}: model {model_part} (mean {:.2})",
-                            w.display(),
-                            r.mean()
-                        ),
+            let results =
+                evaluate::evaluate_all(&m, data.as_deref(), &wav, &seeds, temperature, |r| {
+                    if !json {
+                        println!("{}", r.summary_line());
                     }
-                }
-                results.push(r);
-            }
+                })?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&results)?);
             }

@@ -225,7 +225,7 @@ pub struct Dataset {
     /// Warnings about files that were left out (e.g. a BVH file without a WAV partner).
     pub skipped: Vec<String>,
     /// Features whose training std was below [`STD_FLOOR`] (scale set to 1): pose feature names
-    /// or "mel[k]" for control.
+    /// or `"mel[k]"` for control.
     pub constant_features: Vec<String>,
     /// Sequences shorter than one window (kept for the statistics, no windows):
     /// "NAME (N frames)", prefixed "valid " for validation sequences.

@@ -378,8 +378,8 @@ impl FusedRnn {
     }
 }
 
-/// The affine coupling: `h = Linear(RNN([z1, cond]))`, shift = h[0::2],
-/// scale = sigmoid(h[1::2] + 2) + 1e-6, `z2 = (z2 + shift) * scale`.
+/// The affine coupling: `h = Linear(RNN([z1, cond]))`, shift = `h[0::2]`,
+/// scale = `sigmoid(h[1::2] + 2) + 1e-6`, `z2 = (z2 + shift) * scale`.
 #[derive(Module, Debug)]
 pub struct Coupling {
     /// The RNN layers.

@@ -1,0 +1,147 @@
+//! Numerical motion statistics of the kind the GENEA evaluations use, on joint positions from
+//! forward kinematics: mean jerk, and speed histograms compared by the Hellinger distance.
+
+use crate::bvh::Bvh;
+use glam::{DQuat, DVec3};
+
+/// World position of every joint in every frame (`[frame][joint]`, the BVH's units).
+///
+/// Each joint's local transform is its offset (the root's position channels replace it;
+/// another joint's position channels add to it) and its rotation channels applied in the
+/// listed order (intrinsic); a child's position is its parent's plus the parent's world
+/// rotation applied to the child's local translation.
+pub fn joint_positions(bvh: &Bvh) -> Vec<Vec<DVec3>> {
+    (0..bvh.frames())
+        .map(|f| {
+            let row = bvh.frame(f);
+            let mut world_rot: Vec<DQuat> = Vec::with_capacity(bvh.joints.len());
+            let mut world_pos: Vec<DVec3> = Vec::with_capacity(bvh.joints.len());
+            for (j, joint) in bvh.joints.iter().enumerate() {
+                let mut local = DVec3::from_array(joint.offset);
+                let mut rot = DQuat::IDENTITY;
+                for (k, ch) in joint.channels.iter().enumerate() {
+                    let v = row.get(joint.channel_start + k).copied().unwrap_or(0.0);
+                    if ch.is_position() {
+                        let axis = ch.axis().index();
+                        local[axis] = if joint.parent.is_none() {
+                            v
+                        } else {
+                            local[axis] + v
+                        };
+                    } else {
+                        rot *= crate::rotation::axis_quat(ch.axis(), v);
+                    }
+                }
+                let (pos, r) = match joint.parent.filter(|&p| p < j) {
+                    None => (local, rot),
+                    Some(p) => (world_pos[p] + world_rot[p] * local, world_rot[p] * rot),
+                };
+                world_pos.push(pos);
+                world_rot.push(r);
+            }
+            world_pos
+        })
+        .collect()
+}
+
+/// `positions` relative to the root joint (joint 0) of each frame.
+pub fn root_relative(positions: &[Vec<DVec3>]) -> Vec<Vec<DVec3>> {
+    positions
+        .iter()
+        .map(|frame| {
+            let root = frame.first().copied().unwrap_or(DVec3::ZERO);
+            frame.iter().map(|&p| p - root).collect()
+        })
+        .collect()
+}
+
+/// Mean over frames and joints of the length of the third difference of the positions, times
+/// fps^3 (units per s^3); 0 for fewer than 4 frames.
+pub fn mean_jerk(positions: &[Vec<DVec3>], fps: f64) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for w in positions.windows(4) {
+        for j in 0..w[0].len() {
+            let d3 = w[3][j] - 3.0 * w[2][j] + 3.0 * w[1][j] - w[0][j];
+            sum += d3.length();
+            n += 1;
+        }
+    }
+    if n == 0 {
+        0.0
+    } else {
+        sum / n as f64 * fps.powi(3)
+    }
+}
+
+/// Normalised histogram of joint speeds (length of the first difference times fps) over all
+/// frames and joints, in bins of `width` from 0 to `top`; faster speeds count in the last bin.
+pub fn speed_histogram(positions: &[Vec<DVec3>], fps: f64, width: f64, top: f64) -> Vec<f64> {
+    let bins = ((top / width).ceil() as usize).max(1);
+    let mut h = vec![0.0; bins];
+    for w in positions.windows(2) {
+        for (a, b) in w[0].iter().zip(&w[1]) {
+            let speed = (*b - *a).length() * fps;
+            let bin = ((speed / width) as usize).min(bins - 1);
+            h[bin] += 1.0;
+        }
+    }
+    let total: f64 = h.iter().sum();
+    if total > 0.0 {
+        h.iter_mut().for_each(|v| *v /= total);
+    }
+    h
+}
+
+/// Hellinger distance of two normalised histograms: sqrt(1 - sum sqrt(p q)), in [0, 1].
+pub fn hellinger(p: &[f64], q: &[f64]) -> f64 {
+    let bc: f64 = p.iter().zip(q).map(|(a, b)| (a * b).sqrt()).sum();
+    (1.0 - bc).max(0.0).sqrt()
+}
+
+/// The speed-histogram settings of the issues' figures: 1 cm/s bins up to 50 cm/s.
+pub const SPEED_BIN_CM_S: f64 = 1.0;
+pub const SPEED_TOP_CM_S: f64 = 50.0;
+
+/// Jerk (world positions) and the root-relative speed histogram of `bvh`.
+pub fn jerk_and_speeds(bvh: &Bvh) -> (f64, Vec<f64>) {
+    let fps = bvh.fps();
+    let pos = joint_positions(bvh);
+    let jerk = mean_jerk(&pos, fps);
+    let speeds = speed_histogram(&root_relative(&pos), fps, SPEED_BIN_CM_S, SPEED_TOP_CM_S);
+    (jerk, speeds)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jerk_of_a_cubic_and_the_hellinger_bounds() {
+        // x = t^3 has third derivative 6 everywhere; its third difference is exactly 6 dt^3.
+        let fps = 20.0;
+        let pos: Vec<Vec<DVec3>> = (0..10)
+            .map(|f| {
+                let t = f as f64 / fps;
+                vec![DVec3::new(t * t * t, 0.0, 0.0)]
+            })
+            .collect();
+        assert!((mean_jerk(&pos, fps) - 6.0).abs() < 1e-9);
+        let p = [0.5, 0.5, 0.0];
+        let q = [0.0, 0.0, 1.0];
+        assert!(hellinger(&p, &p) < 1e-9);
+        assert!((hellinger(&p, &q) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn constant_speed_falls_in_one_bin() {
+        let fps = 10.0;
+        // 2.5 units per frame at 10 fps: 25 units/s, bin 25 of 1-wide bins.
+        let pos: Vec<Vec<DVec3>> = (0..5)
+            .map(|f| vec![DVec3::ZERO, DVec3::new(2.5 * f as f64, 0.0, 0.0)])
+            .collect();
+        let h = speed_histogram(&root_relative(&pos), fps, 1.0, 50.0);
+        assert_eq!(h.len(), 50);
+        // The root is still (speed 0), the other joint moves at 25 units/s.
+        assert!((h[0] - 0.5).abs() < 1e-12 && (h[25] - 0.5).abs() < 1e-12);
+    }
+}
