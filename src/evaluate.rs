@@ -68,6 +68,26 @@ pub fn arm_channels(bvh: &Bvh) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// A file without enough speech or pause frames for a ratio.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TooFewFrames {
+    pub speech: usize,
+    pub pause: usize,
+}
+
+impl std::fmt::Display for TooFewFrames {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "too few speech ({}) or pause ({}) frames for a ratio (need {MIN_FRAMES} of each: \
+             pauses of at least 1.5 s)",
+            self.speech, self.pause
+        )
+    }
+}
+
+impl std::error::Error for TooFewFrames {}
+
 /// The speech/pause ratio of `arms` (20 fps rows) against the loudness `rms` (20 fps).
 pub fn speech_pause_ratio(rms: &[f64], arms: &[Vec<f64>]) -> Result<f64> {
     let n = rms.len().min(arms.len()).saturating_sub(LAG);
@@ -88,12 +108,11 @@ pub fn speech_pause_ratio(rms: &[f64], arms: &[Vec<f64>]) -> Result<f64> {
         }
     }
     if speech.1 < MIN_FRAMES || pause.1 < MIN_FRAMES {
-        bail!(
-            "too few speech ({}) or pause ({}) frames for a ratio (need {MIN_FRAMES} of each: \
-             pauses of at least 1.5 s)",
-            speech.1,
-            pause.1
-        );
+        return Err(TooFewFrames {
+            speech: speech.1,
+            pause: pause.1,
+        }
+        .into());
     }
     Ok((speech.0 / speech.1 as f64) / (pause.0 / pause.1 as f64).max(1e-9))
 }
@@ -228,7 +247,9 @@ pub fn heldout_pairs(data_dir: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
 }
 
 /// Scores the held-out files of `data` (with their ground truth) and then each of `wavs`,
-/// calling `on_file` as each is done.
+/// calling `on_file` as each is done. A held-out file without enough speech or pause for a
+/// ratio is passed to `on_skip` with the reason and left out; any other failure, and any
+/// failure of a file in `wavs`, is an error. It is an error when nothing could be scored.
 pub fn evaluate_all(
     model: &Model<'_>,
     data: Option<&Path>,
@@ -236,20 +257,30 @@ pub fn evaluate_all(
     seeds: &[u64],
     temperature: f32,
     mut on_file: impl FnMut(&FileRatios),
+    mut on_skip: impl FnMut(&Path, &str),
 ) -> Result<Vec<FileRatios>> {
     let mut files: Vec<(PathBuf, Option<PathBuf>)> = Vec::new();
     if let Some(d) = data {
         files.extend(heldout_pairs(d)?.into_iter().map(|(w, b)| (w, Some(b))));
     }
     files.extend(wavs.iter().map(|w| (w.clone(), None)));
-    files
-        .iter()
-        .map(|(wav, truth)| {
-            let r = evaluate_file(model, wav, truth.as_deref(), seeds, temperature)?;
-            on_file(&r);
-            Ok(r)
-        })
-        .collect()
+    let mut out = Vec::new();
+    for (wav, truth) in &files {
+        match evaluate_file(model, wav, truth.as_deref(), seeds, temperature) {
+            Ok(r) => {
+                on_file(&r);
+                out.push(r);
+            }
+            Err(e) if truth.is_some() && e.downcast_ref::<TooFewFrames>().is_some() => {
+                on_skip(wav, &format!("{e:#}"));
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    if out.is_empty() {
+        bail!("no file could be scored");
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -265,7 +296,11 @@ mod tests {
             .collect();
         let arms = (0..200)
             .map(|i| {
-                let step = if (60..120).contains(&i) { speech } else { pause };
+                let step = if (60..120).contains(&i) {
+                    speech
+                } else {
+                    pause
+                };
                 vec![if i % 2 == 0 { 0.0 } else { step }]
             })
             .collect();
@@ -284,10 +319,11 @@ mod tests {
     }
 
     #[test]
-    fn too_little_speech_or_pause_is_an_error() {
+    fn too_little_speech_or_pause_is_its_own_error() {
         let rms = vec![0.1; 100];
         let arms = vec![vec![0.0]; 100];
-        assert!(speech_pause_ratio(&rms, &arms).is_err());
+        let e = speech_pause_ratio(&rms, &arms).unwrap_err();
+        assert!(e.downcast_ref::<TooFewFrames>().is_some(), "{e}");
         assert!(speech_pause_ratio(&[], &[]).is_err());
     }
 }

@@ -222,12 +222,19 @@ fn run(cli: Cli) -> Result<()> {
             let bytes = synthesis::load_model_bytes(model.as_deref())?;
             let m = synthesis::model(&bytes)?;
             let seeds: Vec<u64> = (0..seeds).collect();
-            let results =
-                evaluate::evaluate_all(&m, data.as_deref(), &wav, &seeds, temperature, |r| {
+            let results = evaluate::evaluate_all(
+                &m,
+                data.as_deref(),
+                &wav,
+                &seeds,
+                temperature,
+                |r| {
                     if !json {
                         println!("{}", r.summary_line());
                     }
-                })?;
+                },
+                |w, why| eprintln!("{}: skipped: {why}", w.display()),
+            )?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&results)?);
             }

@@ -334,3 +334,52 @@ fn training_commands_are_handed_to_the_training_binary() {
         "{err}"
     );
 }
+
+#[test]
+fn evaluate_scores_speech_with_pauses_and_refuses_without_any() {
+    // [3 s quiet, speech, 3 s quiet, speech, 3 s quiet]: pause frames 0.75 s from speech exist.
+    let s = speech();
+    let quiet = vec![0.0005f32; 3 * s.sample_rate as usize];
+    let mut samples = quiet.clone();
+    for _ in 0..2 {
+        samples.extend_from_slice(&s.samples);
+        samples.extend_from_slice(&quiet);
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let wav = dir.path().join("paused.wav");
+    stylegestures::audio::write_wav_i16(
+        &wav,
+        &Audio {
+            sample_rate: s.sample_rate,
+            samples,
+        },
+    )
+    .unwrap();
+    let json = run_ok(
+        exe()
+            .args(["evaluate", "--seeds", "2", "--json", "--wav"])
+            .arg(&wav),
+    );
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let ratios = v[0]["model"].as_array().unwrap();
+    assert_eq!(ratios.len(), 2);
+    assert!(ratios.iter().all(|r| r.as_f64().unwrap() > 0.0));
+    assert!(v[0]["ground_truth"].is_null());
+    // Speech without pauses has no ratio: an error naming the file, not a number.
+    let plain = dir.path().join("plain.wav");
+    stylegestures::audio::write_wav_i16(&plain, &s).unwrap();
+    let out = exe()
+        .arg("evaluate")
+        .arg("--wav")
+        .arg(&plain)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("plain.wav") && err.contains("too few"),
+        "{err}"
+    );
+    // Nothing to score: a usage error.
+    assert!(!exe().arg("evaluate").output().unwrap().status.success());
+}
