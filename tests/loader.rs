@@ -92,3 +92,57 @@ fn damaged_bodies_with_a_valid_crc_never_panic() {
         "only {rejected} of 400 damaged blobs were rejected"
     );
 }
+
+#[test]
+fn no_past_poses_is_refused() {
+    // seqlen 0 once passed validation and then panicked in synthesis. The encoder refuses it
+    // too, so write it into the bytes: postcard puts the 4 magic bytes, then one varint byte
+    // each for version, pose_dim, control_dim, and then seqlen.
+    let b = blob();
+    let mut decoded = Blob::from_bytes(&b).unwrap();
+    decoded.dims.seqlen = 0;
+    assert!(decoded.to_vec().is_err(), "the encoder validates");
+    const SEQLEN_BYTE: usize = 7;
+    assert_eq!(
+        b[SEQLEN_BYTE] as u16,
+        Blob::from_bytes(&b).unwrap().dims.seqlen
+    );
+    let mut m = b.clone();
+    m[SEQLEN_BYTE] = 0;
+    let body = m.len() - 4;
+    let crc = crc32(&m[..body]);
+    m[body..].copy_from_slice(&crc.to_le_bytes());
+    assert_eq!(
+        Model::from_bytes(&m).err(),
+        Some(stylegestures_runtime::Error::Weights(Error::BadDimensions(
+            "seqlen must be at least 1"
+        )))
+    );
+}
+
+#[test]
+fn non_finite_weights_are_refused() {
+    let b = blob();
+    // Where step 0's coupling bias (f32) lies in the file.
+    let (offset, len) = {
+        let decoded = Blob::from_bytes(&b).unwrap();
+        let stylegestures_weights::TensorData::F32(bytes) = decoded.steps[0].out_b.data else {
+            panic!("vectors are f32")
+        };
+        (bytes.as_ptr() as usize - b.as_ptr() as usize, bytes.len())
+    };
+    for bad in [f32::NAN, f32::INFINITY] {
+        let mut m = b.clone();
+        m[offset + len - 4..offset + len].copy_from_slice(&bad.to_le_bytes());
+        let body = m.len() - 4;
+        let crc = crc32(&m[..body]);
+        m[body..].copy_from_slice(&crc.to_le_bytes());
+        assert_eq!(
+            Model::from_bytes(&m).err(),
+            Some(stylegestures_runtime::Error::Weights(Error::BadTensor(
+                "a coupling out_b holds NaN or infinity"
+            ))),
+            "{bad}"
+        );
+    }
+}

@@ -110,3 +110,9 @@ fn noam_schedule() {
     assert!((noam_lr(peak, w, floor, 11_999) - peak * (3000.0 / s).sqrt()).abs() < 1e-12);
     assert_eq!(noam_lr(peak, w, floor, 500_000), floor);
 }
+
+#[test]
+fn seqlen_zero_is_refused() {
+    let e = TrainConfig::from_toml_str("seqlen = 0\n").unwrap_err();
+    assert!(format!("{e:#}").contains("seqlen"), "{e:#}");
+}

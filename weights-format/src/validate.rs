@@ -53,6 +53,10 @@ impl ModelSizes {
         if control == 0 {
             return Err(Error::BadDimensions("control_dim must be positive"));
         }
+        if seqlen == 0 {
+            // The flow conditions every frame on the poses before it (the reference does too).
+            return Err(Error::BadDimensions("seqlen must be at least 1"));
+        }
         if hidden == 0 || hidden > 1 << 16 {
             return Err(Error::BadDimensions("hidden must be in 1..=65536"));
         }
@@ -101,6 +105,16 @@ fn vector(t: &Tensor<'_>, len: usize, what: &'static str) -> Result<()> {
         return Err(Error::BadTensor("vectors must be stored as f32"));
     }
     t.expect_shape(len, 1, what)
+}
+
+/// Every value (and every int8 scale) of `t` must be finite: a NaN weight would only show
+/// up later as a non-finite pose.
+fn finite(t: &Tensor<'_>, what: &'static str) -> Result<()> {
+    if t.all_finite() {
+        Ok(())
+    } else {
+        Err(Error::BadTensor(what))
+    }
 }
 
 fn finite_positive(t: &Tensor<'_>) -> bool {
@@ -183,6 +197,9 @@ impl Blob<'_> {
                 "standard deviations must be finite and positive",
             ));
         }
+        finite(&sc.pose_mean, "pose_mean holds NaN or infinity")?;
+        finite(&sc.control_mean, "control_mean holds NaN or infinity")?;
+        finite(&sc.silence, "the silence frame holds NaN or infinity")?;
         if self.steps.len() != s.steps {
             return Err(Error::BadDimensions(
                 "number of steps differs from flow_steps",
@@ -209,11 +226,30 @@ impl Blob<'_> {
             step.out_w
                 .expect_shape(2 * s.z2, s.hidden, "out_w must be [2*z2, H]")?;
             vector(&step.out_b, 2 * s.z2, "out_b must be [2*z2]")?;
+            finite(&step.inverse, "a step's inverse holds NaN or infinity")?;
+            finite(
+                &step.inverse_bias,
+                "a step's inverse_bias holds NaN or infinity",
+            )?;
+            for l in &step.layers {
+                finite(&l.w_ih, "an RNN w_ih holds NaN or infinity")?;
+                finite(&l.w_hh, "an RNN w_hh holds NaN or infinity")?;
+                finite(&l.b_ih, "an RNN b_ih holds NaN or infinity")?;
+                finite(&l.b_hh, "an RNN b_hh holds NaN or infinity")?;
+            }
+            finite(&step.out_w, "a coupling out_w holds NaN or infinity")?;
+            finite(&step.out_b, "a coupling out_b holds NaN or infinity")?;
             if let Some(fw) = &step.forward {
                 vector(&fw.actnorm_bias, s.pose, "actnorm_bias must be [D]")?;
                 vector(&fw.actnorm_logs, s.pose, "actnorm_logs must be [D]")?;
                 fw.weight
                     .expect_shape(s.pose, s.pose, "forward weight must be [D, D]")?;
+                finite(&fw.actnorm_bias, "actnorm_bias holds NaN or infinity")?;
+                finite(&fw.actnorm_logs, "actnorm_logs holds NaN or infinity")?;
+                finite(&fw.weight, "a forward weight holds NaN or infinity")?;
+                if !fw.weight_logdet.is_finite() {
+                    return Err(Error::BadTensor("weight_logdet must be finite"));
+                }
             }
         }
         if let Some(sk) = &self.skeleton {
@@ -227,6 +263,10 @@ impl Blob<'_> {
                 return Err(Error::BadSkeleton("constant_frame must be a column"));
             }
             sk.constant_frame.check_storage()?;
+            finite(
+                &sk.constant_frame,
+                "the skeleton's constant frame holds NaN or infinity",
+            )?;
             if count_names(sk.pose_joints).checked_mul(3) != Some(s.pose) {
                 return Err(Error::BadSkeleton("pose_joints must name D / 3 joints"));
             }

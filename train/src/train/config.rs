@@ -231,6 +231,10 @@ impl TrainConfig {
     pub fn validate(&self) -> Result<()> {
         anyhow::ensure!(self.k > 0, "k must be positive");
         anyhow::ensure!(self.hidden > 0, "hidden must be positive");
+        anyhow::ensure!(
+            self.seqlen > 0,
+            "seqlen must be at least 1 (the flow conditions on past poses)"
+        );
         anyhow::ensure!(self.batch_size > 0, "batch_size must be positive");
         anyhow::ensure!(self.window > 0, "window must be positive");
         anyhow::ensure!(
