@@ -13,12 +13,17 @@
 //! Ground-truth BVHs at a multiple of 20 fps are decimated to 20 fps first (every k-th frame).
 //!
 //! Beside it, from joint positions ([`crate::motion_stats`]): the mean jerk of the samples and
-//! of the ground truth, and the Hellinger distance between their root-relative speed
-//! histograms (1 cm/s bins to 50 cm/s).
+//! of the ground truth, the Hellinger distance between their root-relative speed histograms
+//! (1 cm/s bins to 50 cm/s), and beat alignment: the hands' motion beats (local minima of
+//! their speed) scored by a Gaussian (sigma 0.3 s) of the distance to the nearest audio
+//! onset, against the file's own audio and against another file's (mismatched) audio, which
+//! must score lower if the beats follow the speech. Audio onsets: 20 fps frames above
+//! -40 dBFS whose loudness rose by at least 3 dB from the frame before, at a local maximum of
+//! that rise.
 
 use crate::audio::{read_wav, Audio};
 use crate::bvh::Bvh;
-use crate::motion_stats::{hellinger, jerk_and_speeds};
+use crate::motion_stats::{beat_alignment, hellinger, motion_figures, BEAT_SIGMA_S};
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use stylegestures_runtime::Model;
@@ -137,6 +142,38 @@ pub struct FileRatios {
     /// Hellinger distance of each sample's speed histogram to the ground truth's (empty
     /// without a ground truth).
     pub speed_hellinger: Vec<f64>,
+    /// The ground truth's beat alignment with its own audio.
+    pub ground_truth_beats: Option<f64>,
+    /// Each sample's beat alignment with the audio it was made from.
+    pub beat_alignment: Vec<f64>,
+    /// Each sample's beat alignment with another file's audio (empty with one file).
+    pub beat_alignment_mismatched: Vec<f64>,
+}
+
+/// Minimum rise (dB, frame to frame at 20 fps) of an audio onset.
+const ONSET_RISE_DB: f64 = 3.0;
+
+/// Audio onsets (seconds) from the 20 fps RMS (see the module doc).
+pub fn audio_onsets_s(rms: &[f64]) -> Vec<f64> {
+    let db: Vec<f64> = rms.iter().map(|&r| 20.0 * r.max(1e-5).log10()).collect();
+    let rise: Vec<f64> = (0..db.len())
+        .map(|t| {
+            if t == 0 {
+                0.0
+            } else {
+                (db[t] - db[t - 1]).max(0.0)
+            }
+        })
+        .collect();
+    (1..rise.len())
+        .filter(|&t| {
+            rise[t] >= ONSET_RISE_DB
+                && rms[t] > SPEECH_RMS
+                && rise[t] >= rise[t - 1]
+                && rise.get(t + 1).is_none_or(|&n| rise[t] >= n)
+        })
+        .map(|t| t as f64 / FPS)
+        .collect()
 }
 
 fn mean(v: &[f64]) -> f64 {
@@ -158,10 +195,23 @@ impl FileRatios {
             .collect::<Vec<_>>()
             .join(" ");
         let lowest = self.model.iter().copied().fold(f64::INFINITY, f64::min);
+        let beats = if self.beat_alignment_mismatched.is_empty() {
+            format!("; beats {:.3}", mean(&self.beat_alignment))
+        } else {
+            format!(
+                "; beats {:.3} (mismatched audio {:.3})",
+                mean(&self.beat_alignment),
+                mean(&self.beat_alignment_mismatched)
+            )
+        };
+        let truth_beats = self
+            .ground_truth_beats
+            .map_or(String::new(), |b| format!(", ground truth beats {b:.3}"));
         match (self.ground_truth, self.ground_truth_jerk) {
             (Some(g), Some(gj)) => format!(
                 "{}: speech/pause ground truth {g:.2}, model {ratios} (mean {:.2}, lowest {:.0}% of \
-                 the ground truth); jerk ground truth {gj:.0}, model {:.0}; speed Hellinger {:.3}",
+                 the ground truth); jerk ground truth {gj:.0}, model {:.0}; speed Hellinger \
+                 {:.3}{beats}{truth_beats}",
                 self.file.display(),
                 self.mean(),
                 100.0 * lowest / g,
@@ -169,7 +219,7 @@ impl FileRatios {
                 mean(&self.speed_hellinger),
             ),
             _ => format!(
-                "{}: speech/pause model {ratios} (mean {:.2}); jerk {:.0}",
+                "{}: speech/pause model {ratios} (mean {:.2}); jerk {:.0}{beats}",
                 self.file.display(),
                 self.mean(),
                 mean(&self.model_jerk),
@@ -179,23 +229,25 @@ impl FileRatios {
 }
 
 /// Samples `model` on `wav` for each seed at `temperature` and scores each sample; with
-/// `truth`, scores that BVH too.
+/// `truth`, scores that BVH too. `mismatched_onsets` are another file's audio onsets.
 pub fn evaluate_file(
     model: &Model<'_>,
     wav: &Path,
     truth: Option<&Path>,
     seeds: &[u64],
     temperature: f32,
+    mismatched_onsets: Option<&[f64]>,
 ) -> Result<FileRatios> {
     let audio = read_wav(wav)?;
     let rms = frame_rms(&audio);
+    let onsets = audio_onsets_s(&rms);
     let truth = match truth {
         Some(path) => {
             let bvh = at_measure_rate(&Bvh::from_file(path)?)
                 .with_context(|| format!("{}", path.display()))?;
             let ratio = speech_pause_ratio(&rms, &arm_channels(&bvh))
                 .with_context(|| format!("{}", path.display()))?;
-            Some((ratio, jerk_and_speeds(&bvh)))
+            Some((ratio, motion_figures(&bvh)))
         }
         None => None,
     };
@@ -207,9 +259,14 @@ pub fn evaluate_file(
         file: wav.to_path_buf(),
         ground_truth: truth.as_ref().map(|t| t.0),
         model: Vec::new(),
-        ground_truth_jerk: truth.as_ref().map(|t| t.1 .0),
+        ground_truth_jerk: truth.as_ref().map(|t| t.1.jerk),
         model_jerk: Vec::new(),
         speed_hellinger: Vec::new(),
+        ground_truth_beats: truth
+            .as_ref()
+            .map(|t| beat_alignment(&t.1.beats_s, &onsets, BEAT_SIGMA_S)),
+        beat_alignment: Vec::new(),
+        beat_alignment_mismatched: Vec::new(),
     };
     for &seed in seeds {
         let sample = (|| {
@@ -218,11 +275,18 @@ pub fn evaluate_file(
             Ok::<_, anyhow::Error>((speech_pause_ratio(&rms, &arm_channels(&bvh))?, bvh))
         })()
         .with_context(|| format!("{}, seed {seed}", wav.display()))?;
-        let (jerk, speeds) = jerk_and_speeds(&sample.1);
+        let fig = motion_figures(&sample.1);
         out.model.push(sample.0);
-        out.model_jerk.push(jerk);
-        if let Some((_, (_, truth_speeds))) = &truth {
-            out.speed_hellinger.push(hellinger(&speeds, truth_speeds));
+        out.model_jerk.push(fig.jerk);
+        if let Some((_, truth_fig)) = &truth {
+            out.speed_hellinger
+                .push(hellinger(&fig.speeds, &truth_fig.speeds));
+        }
+        out.beat_alignment
+            .push(beat_alignment(&fig.beats_s, &onsets, BEAT_SIGMA_S));
+        if let Some(other) = mismatched_onsets {
+            out.beat_alignment_mismatched
+                .push(beat_alignment(&fig.beats_s, other, BEAT_SIGMA_S));
         }
     }
     Ok(out)
@@ -264,9 +328,15 @@ pub fn evaluate_all(
         files.extend(heldout_pairs(d)?.into_iter().map(|(w, b)| (w, Some(b))));
     }
     files.extend(wavs.iter().map(|w| (w.clone(), None)));
+    // Mismatched audio for beat alignment: each file's beats against the next file's onsets.
+    let onsets = files
+        .iter()
+        .map(|(w, _)| Ok(audio_onsets_s(&frame_rms(&read_wav(w)?))))
+        .collect::<Result<Vec<_>>>()?;
     let mut out = Vec::new();
-    for (wav, truth) in &files {
-        match evaluate_file(model, wav, truth.as_deref(), seeds, temperature) {
+    for (i, (wav, truth)) in files.iter().enumerate() {
+        let other = (files.len() > 1).then(|| onsets[(i + 1) % files.len()].as_slice());
+        match evaluate_file(model, wav, truth.as_deref(), seeds, temperature, other) {
             Ok(r) => {
                 on_file(&r);
                 out.push(r);

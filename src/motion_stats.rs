@@ -102,13 +102,36 @@ pub fn hellinger(p: &[f64], q: &[f64]) -> f64 {
 pub const SPEED_BIN_CM_S: f64 = 1.0;
 pub const SPEED_TOP_CM_S: f64 = 50.0;
 
-/// Jerk (world positions) and the root-relative speed histogram of `bvh`.
-pub fn jerk_and_speeds(bvh: &Bvh) -> (f64, Vec<f64>) {
+/// Beats are scored against onsets with this spread (s).
+pub const BEAT_SIGMA_S: f64 = 0.3;
+
+/// The statistics of one motion.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotionFigures {
+    /// Mean jerk of the world positions.
+    pub jerk: f64,
+    /// Root-relative speed histogram (1 cm/s bins to 50 cm/s).
+    pub speeds: Vec<f64>,
+    /// Motion beats of the hands (joints named `*Hand`), seconds.
+    pub beats_s: Vec<f64>,
+}
+
+/// Jerk, speed histogram and hand beats of `bvh`.
+pub fn motion_figures(bvh: &Bvh) -> MotionFigures {
     let fps = bvh.fps();
     let pos = joint_positions(bvh);
-    let jerk = mean_jerk(&pos, fps);
-    let speeds = speed_histogram(&root_relative(&pos), fps, SPEED_BIN_CM_S, SPEED_TOP_CM_S);
-    (jerk, speeds)
+    let rel = root_relative(&pos);
+    let hands: Vec<usize> = (0..bvh.joints.len())
+        .filter(|&j| bvh.joints[j].name.ends_with("Hand"))
+        .collect();
+    MotionFigures {
+        jerk: mean_jerk(&pos, fps),
+        speeds: speed_histogram(&rel, fps, SPEED_BIN_CM_S, SPEED_TOP_CM_S),
+        beats_s: motion_beats(&rel, &hands)
+            .into_iter()
+            .map(|f| f as f64 / fps)
+            .collect(),
+    }
 }
 
 #[cfg(test)]
@@ -143,5 +166,66 @@ mod tests {
         assert_eq!(h.len(), 50);
         // The root is still (speed 0), the other joint moves at 25 units/s.
         assert!((h[0] - 0.5).abs() < 1e-12 && (h[25] - 0.5).abs() < 1e-12);
+    }
+}
+
+/// Motion beats: the frames where the summed speed of the joints `hands` (indices into each
+/// frame of `positions`) has a strict local minimum, the moments a stroke stops or turns.
+pub fn motion_beats(positions: &[Vec<DVec3>], hands: &[usize]) -> Vec<usize> {
+    let speed: Vec<f64> = positions
+        .windows(2)
+        .map(|w| {
+            hands
+                .iter()
+                .filter_map(|&j| Some((*w[1].get(j)? - *w[0].get(j)?).length()))
+                .sum()
+        })
+        .collect();
+    (1..speed.len().saturating_sub(1))
+        // speed[t] is the motion from frame t to frame t + 1; the beat is frame t.
+        .filter(|&t| speed[t] < speed[t - 1] && speed[t] < speed[t + 1])
+        .collect()
+}
+
+/// Beat alignment: the mean over motion beats of exp(-d^2 / (2 sigma^2)), with d the time (s)
+/// from the beat to the nearest audio onset; 0 without beats or onsets. 1 means every beat
+/// sits on an onset.
+pub fn beat_alignment(beats_s: &[f64], onsets_s: &[f64], sigma_s: f64) -> f64 {
+    if beats_s.is_empty() || onsets_s.is_empty() {
+        return 0.0;
+    }
+    let score: f64 = beats_s
+        .iter()
+        .map(|&b| {
+            let d = onsets_s
+                .iter()
+                .map(|&o| (b - o).abs())
+                .fold(f64::INFINITY, f64::min);
+            (-d * d / (2.0 * sigma_s * sigma_s)).exp()
+        })
+        .sum();
+    score / beats_s.len() as f64
+}
+
+#[cfg(test)]
+mod beat_tests {
+    use super::*;
+
+    #[test]
+    fn beats_are_speed_minima_and_alignment_is_a_gaussian_of_the_distance() {
+        // One joint whose step from frame f to f + 1 is |sin((f + 1) pi / 10)|: zero (the
+        // minima) for the steps starting at frames 9, 19 and 29.
+        let pos: Vec<Vec<DVec3>> = (0..41)
+            .scan(0.0, |x, f| {
+                *x += (f as f64 * std::f64::consts::PI / 10.0).sin().abs();
+                Some(vec![DVec3::new(*x, 0.0, 0.0)])
+            })
+            .collect();
+        let beats = motion_beats(&pos, &[0]);
+        assert_eq!(beats, vec![9, 19, 29]);
+        assert!((beat_alignment(&[1.0], &[1.0, 5.0], 0.3) - 1.0).abs() < 1e-12);
+        let off = beat_alignment(&[1.0], &[1.3], 0.3);
+        assert!((off - (-0.5f64).exp()).abs() < 1e-12);
+        assert_eq!(beat_alignment(&[], &[1.0], 0.3), 0.0);
     }
 }
