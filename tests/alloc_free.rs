@@ -46,10 +46,14 @@ fn no_allocation_per_frame() {
     synth.finish(&mut sink).unwrap();
     let after = ALLOCS.load(Ordering::SeqCst);
     assert_eq!(after - before, 0, "synthesis allocated");
+    // Control frames are used as given (no padding): the last `lookahead` of them only look
+    // ahead. One second of audio gives 21 centred frames, all posed after `finish`.
+    let lookahead = model.sizes().lookahead;
     assert_eq!(
         poses,
-        60 - 20 + 21,
-        "40 from control, 21 from one second of audio"
+        60 - lookahead + 21,
+        "{} from control, 21 from one second of audio",
+        60 - lookahead
     );
     assert!(checksum.is_finite());
 }

@@ -35,7 +35,8 @@ fn speech_with_pauses() -> (Audio, Vec<Option<bool>>) {
         }
         let frames = n / (rate / 20);
         for f in 0..frames {
-            // The model looks 1 s ahead: leave out the second before and after each boundary.
+            // Leave out the second before and after each boundary: the model looks up to 1 s
+            // ahead (0.25 s for the bundled one), and gestures take a moment to start and end.
             let near = f < 20 || f + 20 >= frames;
             labels.push(if near { None } else { Some(is_speech) });
         }

@@ -93,6 +93,13 @@ fn damaged_bodies_with_a_valid_crc_never_panic() {
     );
 }
 
+/// Rewrites the trailing CRC-32 of a blob after its body was changed.
+fn fix_crc(m: &mut [u8]) {
+    let body = m.len() - 4;
+    let crc = crc32(&m[..body]);
+    m[body..].copy_from_slice(&crc.to_le_bytes());
+}
+
 #[test]
 fn no_past_poses_is_refused() {
     // seqlen 0 once passed validation and then panicked in synthesis. The encoder refuses it
@@ -109,9 +116,7 @@ fn no_past_poses_is_refused() {
     );
     let mut m = b.clone();
     m[SEQLEN_BYTE] = 0;
-    let body = m.len() - 4;
-    let crc = crc32(&m[..body]);
-    m[body..].copy_from_slice(&crc.to_le_bytes());
+    fix_crc(&mut m);
     assert_eq!(
         Model::from_bytes(&m).err(),
         Some(stylegestures_runtime::Error::Weights(Error::BadDimensions(
@@ -134,9 +139,7 @@ fn non_finite_weights_are_refused() {
     for bad in [f32::NAN, f32::INFINITY] {
         let mut m = b.clone();
         m[offset + len - 4..offset + len].copy_from_slice(&bad.to_le_bytes());
-        let body = m.len() - 4;
-        let crc = crc32(&m[..body]);
-        m[body..].copy_from_slice(&crc.to_le_bytes());
+        fix_crc(&mut m);
         assert_eq!(
             Model::from_bytes(&m).err(),
             Some(stylegestures_runtime::Error::Weights(Error::BadTensor(
