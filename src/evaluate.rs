@@ -148,6 +148,9 @@ pub struct FileRatios {
     pub beat_alignment: Vec<f64>,
     /// Each sample's beat alignment with another file's audio (empty with one file).
     pub beat_alignment_mismatched: Vec<f64>,
+    /// The audio onsets of this file (seconds), for scoring another file against them.
+    #[serde(skip)]
+    pub onsets_s: Vec<f64>,
 }
 
 /// Minimum rise (dB, frame to frame at 20 fps) of an audio onset.
@@ -238,6 +241,10 @@ pub fn evaluate_file(
     temperature: f32,
     mismatched_onsets: Option<&[f64]>,
 ) -> Result<FileRatios> {
+    let model_fps = model.blob().features.fps as f64;
+    if (model_fps - FPS).abs() > 1e-6 {
+        bail!("the model runs at {model_fps} fps; the measure needs 20 fps");
+    }
     let audio = read_wav(wav)?;
     let rms = frame_rms(&audio);
     let onsets = audio_onsets_s(&rms);
@@ -251,10 +258,6 @@ pub fn evaluate_file(
         }
         None => None,
     };
-    let model_fps = model.blob().features.fps as f64;
-    if (model_fps - FPS).abs() > 1e-6 {
-        bail!("the model runs at {model_fps} fps; the measure needs 20 fps");
-    }
     let mut out = FileRatios {
         file: wav.to_path_buf(),
         ground_truth: truth.as_ref().map(|t| t.0),
@@ -267,6 +270,7 @@ pub fn evaluate_file(
             .map(|t| beat_alignment(&t.1.beats_s, &onsets, BEAT_SIGMA_S)),
         beat_alignment: Vec::new(),
         beat_alignment_mismatched: Vec::new(),
+        onsets_s: Vec::new(),
     };
     for &seed in seeds {
         let sample = (|| {
@@ -289,18 +293,15 @@ pub fn evaluate_file(
                 .push(beat_alignment(&fig.beats_s, other, BEAT_SIGMA_S));
         }
     }
+    out.onsets_s = onsets;
     Ok(out)
 }
 
 /// The held-out files of a `make-demo-data`-style folder (`heldout.txt`), as (wav, bvh) pairs.
 pub fn heldout_pairs(data_dir: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
-    let list = data_dir.join("heldout.txt");
-    let text = std::fs::read_to_string(&list)
-        .with_context(|| format!("{}: cannot read the held-out list", list.display()))?;
-    Ok(text
-        .lines()
-        .map(str::trim)
-        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+    let names = crate::fsutil::read_name_list(&data_dir.join("heldout.txt"))?;
+    Ok(names
+        .iter()
         .map(|name| {
             (
                 data_dir.join("audio").join(format!("{name}.wav")),
@@ -328,16 +329,27 @@ pub fn evaluate_all(
         files.extend(heldout_pairs(d)?.into_iter().map(|(w, b)| (w, Some(b))));
     }
     files.extend(wavs.iter().map(|w| (w.clone(), None)));
-    // Mismatched audio for beat alignment: each file's beats against the next file's onsets.
-    let onsets = files
-        .iter()
-        .map(|(w, _)| Ok(audio_onsets_s(&frame_rms(&read_wav(w)?))))
-        .collect::<Result<Vec<_>>>()?;
+    // Mismatched audio for beat alignment: each file's beats against the previous file's
+    // onsets, the first file's against the last file's (read here; the others come with
+    // their own results).
+    let mut previous = match files.last() {
+        Some((last, _)) if files.len() > 1 => Some(audio_onsets_s(&frame_rms(&read_wav(last)?))),
+        _ => None,
+    };
     let mut out = Vec::new();
-    for (i, (wav, truth)) in files.iter().enumerate() {
-        let other = (files.len() > 1).then(|| onsets[(i + 1) % files.len()].as_slice());
-        match evaluate_file(model, wav, truth.as_deref(), seeds, temperature, other) {
+    for (wav, truth) in &files {
+        match evaluate_file(
+            model,
+            wav,
+            truth.as_deref(),
+            seeds,
+            temperature,
+            previous.as_deref(),
+        ) {
             Ok(r) => {
+                if previous.is_some() {
+                    previous = Some(r.onsets_s.clone());
+                }
                 on_file(&r);
                 out.push(r);
             }

@@ -1,4 +1,5 @@
-//! File output that never leaves a half-written file behind.
+//! File helpers: output that never leaves a half-written file behind, and the name lists of
+//! data folders (`heldout.txt`).
 
 use anyhow::{Context, Result};
 use std::io::Write;
@@ -27,4 +28,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         let _ = std::fs::remove_file(&tmp);
     }
     result.with_context(|| format!("{}: cannot write", path.display()))
+}
+
+/// A list of names, one per line (surrounding blanks trimmed; blank lines and lines starting
+/// with `#` ignored), as in a data folder's `heldout.txt`.
+pub fn read_name_list(path: &Path) -> Result<Vec<String>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+        .map(str::to_string)
+        .collect())
 }

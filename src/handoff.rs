@@ -22,12 +22,14 @@ pub fn is_training_invocation(args: &[OsString]) -> bool {
     match command {
         c if TRAINING_COMMANDS.contains(&c) => true,
         "bench" => rest.iter().any(|a| a == "--train"),
-        "nll" => model_arg(rest).is_some_and(|m| {
-            let p = Path::new(m);
-            p.is_dir() || p.extension().is_some_and(|e| e == "sgtrain")
-        }),
+        "nll" => model_arg(rest).is_some_and(|m| is_training_run(Path::new(m))),
         _ => false,
     }
+}
+
+/// Whether `path` is a training run folder or checkpoint file (`*.sgtrain`), not a blob.
+pub fn is_training_run(path: &Path) -> bool {
+    path.is_dir() || path.extension().is_some_and(|e| e == "sgtrain")
 }
 
 /// The value of `--model` (as `--model V` or `--model=V`).

@@ -214,7 +214,7 @@ fn run(cli: Cli) -> Result<()> {
 /// nll from a run folder / checkpoint (burn), or from a blob (the host's f64 oracle).
 fn nll_of(model: &Path, input: &stylegestures::likelihood::NllInputs) -> Result<Vec<f64>> {
     let (x, cond, b, t) = (&input.x, &input.cond, input.batch, input.frames);
-    if training::is_run(model) {
+    if stylegestures::handoff::is_training_run(model) {
         let (params, _) = train::load_run_params(model)?;
         return Ok(train::nll_of_params(&params, x, cond, b, t));
     }

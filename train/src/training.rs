@@ -313,8 +313,3 @@ pub fn export_run(run_dir: &Path, quant: Quant) -> Result<Vec<u8>> {
 /// one thread) on the development machine, quiet; printed by `bench` for scale
 /// (tests/fixtures/stylegestures/timings.json has the measurements).
 pub const PYTORCH_STEP_S: [f64; 2] = [1.07, 1.20];
-
-/// Whether `path` is a training run folder or checkpoint file (not a weight blob).
-pub fn is_run(path: &Path) -> bool {
-    path.is_dir() || path.extension().is_some_and(|e| e == "sgtrain")
-}

@@ -13,9 +13,11 @@
 //! either arm counts. If this fails, something between the audio and the weights is broken.
 
 use std::path::Path;
+use stylegestures::audio::Audio;
 use stylegestures::bvh::Bvh;
 use stylegestures::export::Quant;
 use stylegestures_runtime::rng::Pcg32;
+use stylegestures_train::demo::analysis::frame_loudness_db;
 use stylegestures_train::demo::{make_demo_data, DemoOptions};
 use stylegestures_train::train::TrainConfig;
 use stylegestures_train::training::{export_run, heldout_nll, run_training, TrainOptions};
@@ -31,29 +33,11 @@ const MIN_NLL_GAIN_BITS: f64 = 5.0;
 /// The samples' correlation with the loudness envelope, relative to the ground truth's.
 const MIN_CORRELATION_FRACTION: f64 = 0.8;
 
-/// Loudness (dBFS) in a 40 ms window centred on each motion frame.
-fn loudness_db(samples: &[f32], sample_rate: u32, frames: usize) -> Vec<f64> {
-    let sr = sample_rate as f64;
-    let half = (0.02 * sr) as usize;
-    (0..frames)
-        .map(|f| {
-            let c = (f as f64 / MOTION_FPS * sr).round() as usize;
-            let a = c.saturating_sub(half).min(samples.len());
-            let b = (c + half).min(samples.len());
-            let n = (b - a).max(1) as f64;
-            let ms: f64 = samples[a..b]
-                .iter()
-                .map(|&x| (x as f64).powi(2))
-                .sum::<f64>()
-                / n;
-            10.0 * ms.max(1e-10).log10()
-        })
-        .collect()
-}
-
-/// The envelope the arm follows at motion frame `f`: loudness mapped to [0, 1], averaged over
-/// 100 ms, taken 100 ms ahead.
-fn envelope(loud_db: &[f64]) -> Vec<f64> {
+/// The envelope the arm follows at each of `frames` motion frames: the loudness (the demo
+/// speaker's: dBFS in a 40 ms window) mapped to [0, 1], averaged over 100 ms, taken 100 ms
+/// ahead.
+fn envelope(audio: &Audio, frames: usize) -> Vec<f64> {
+    let loud_db = frame_loudness_db(&audio.samples, audio.sample_rate, MOTION_FPS, frames);
     let unit: Vec<f64> = loud_db
         .iter()
         .map(|&l| ((l + 50.0) / 30.0).clamp(0.0, 1.0))
@@ -100,11 +84,7 @@ fn make_oracle_motion(dir: &Path) {
         let bvh_path = dir.join("bvh").join(format!("{name}.bvh"));
         let mut bvh = Bvh::from_file(&bvh_path).unwrap();
         let audio = stylegestures::audio::read_wav(&wav).unwrap();
-        let env = envelope(&loudness_db(
-            &audio.samples,
-            audio.sample_rate,
-            bvh.frames(),
-        ));
+        let env = envelope(&audio, bvh.frames());
         let still = bvh.frame(0).to_vec();
         let rot_cols: Vec<usize> = bvh
             .joints
@@ -179,11 +159,7 @@ fn trainer_learns_a_strong_audio_coupling() {
     let wav = data.join("audio").join(format!("{name}.wav"));
     let truth = Bvh::from_file(data.join("bvh").join(format!("{name}.bvh"))).unwrap();
     let audio = stylegestures::audio::read_wav(&wav).unwrap();
-    let env60 = envelope(&loudness_db(
-        &audio.samples,
-        audio.sample_rate,
-        truth.frames(),
-    ));
+    let env60 = envelope(&audio, truth.frames());
     let truth_corr = correlation(&z_rotation(&truth, "RightArm"), &env60);
     let blob = export_run(&speech_run, Quant::F32).unwrap();
     let model = stylegestures::synthesis::model(&blob).unwrap();

@@ -44,14 +44,7 @@ fn list_files(
 fn heldout_names(dir: &Path, cfg: &DatasetConfig, names: &[String]) -> Result<BTreeSet<String>> {
     let file = dir.join("heldout.txt");
     let (list, origin): (Vec<String>, String) = if file.is_file() {
-        let text = std::fs::read_to_string(&file)
-            .with_context(|| format!("reading {}", file.display()))?;
-        let list = text
-            .lines()
-            .map(str::trim)
-            .filter(|l| !l.is_empty() && !l.starts_with('#'))
-            .map(str::to_string)
-            .collect();
+        let list = stylegestures::fsutil::read_name_list(&file)?;
         (list, file.display().to_string())
     } else if let Some(list) = &cfg.heldout {
         (list.clone(), "the configured held-out list".to_string())
