@@ -131,6 +131,8 @@ pub fn at_measure_rate(bvh: &Bvh) -> Result<Bvh> {
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct FileRatios {
     pub file: PathBuf,
+    /// The sampling temperature of every sample.
+    pub temperature: f32,
     /// The ground truth's speech/pause ratio, where there is a BVH for the file.
     pub ground_truth: Option<f64>,
     /// The model's speech/pause ratio, one per seed.
@@ -260,6 +262,7 @@ pub fn evaluate_file(
     };
     let mut out = FileRatios {
         file: wav.to_path_buf(),
+        temperature,
         ground_truth: truth.as_ref().map(|t| t.0),
         model: Vec::new(),
         ground_truth_jerk: truth.as_ref().map(|t| t.1.jerk),

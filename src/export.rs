@@ -26,6 +26,8 @@ pub struct BlobMeta {
     pub silence: Vec<f32>,
     pub skeleton: Option<SkeletonMeta>,
     pub notes: String,
+    /// The temperature synthesis uses by default (the blob's [`sw::SynthesisDefaults`]).
+    pub default_temperature: f32,
 }
 
 /// The BVH skeleton a blob carries (see [`sw::Skeleton`]).
@@ -65,6 +67,7 @@ impl BlobMeta {
             silence: vec![power_floor.ln(); control_dim],
             skeleton: None,
             notes: String::new(),
+            default_temperature: sw::SynthesisDefaults::default().temperature,
         }
     }
 
@@ -288,6 +291,9 @@ pub fn build_blob(p: &FlowParams, meta: &BlobMeta, quant: Quant) -> Result<Vec<u
             _ => None,
         },
         notes: &meta.notes,
+        synthesis: sw::SynthesisDefaults {
+            temperature: meta.default_temperature,
+        },
     };
     Ok(blob.to_vec()?)
 }

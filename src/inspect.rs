@@ -42,6 +42,7 @@ pub fn describe(model: &Model<'_>) -> serde_json::Value {
         "weights": quant,
         "weights_bytes": model.weight_bytes(),
         "arena_bytes": model.arena_len() * 4,
+        "default_temperature": model.default_temperature(),
         "features": {
             "fps": f.fps,
             "sample_rate": f.sample_rate,
@@ -90,6 +91,7 @@ pub fn describe_text(model: &Model<'_>) -> String {
         "weights",
         "weights_bytes",
         "arena_bytes",
+        "default_temperature",
     ] {
         line(&mut out, k, &v[k]);
     }

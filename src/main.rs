@@ -44,9 +44,10 @@ enum Command {
         /// Weight blob (.sgw); without it the bundled default model is used.
         #[arg(long)]
         model: Option<PathBuf>,
-        /// Latent standard deviation: lower is calmer, 0 gives the mode.
-        #[arg(long, default_value_t = 1.0)]
-        temperature: f32,
+        /// Latent standard deviation: lower is calmer, 0 gives the mode. Default: the
+        /// model's own (`inspect` shows it; 1 unless its export chose another).
+        #[arg(long)]
+        temperature: Option<f32>,
         /// Seed of the latent sampler: the same seed gives the same motion.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -134,8 +135,9 @@ enum Command {
         /// Samples per file, with seeds 0..N.
         #[arg(long, default_value_t = 3)]
         seeds: u64,
-        #[arg(long, default_value_t = 1.0)]
-        temperature: f32,
+        /// Sampling temperature. Default: the model's own.
+        #[arg(long)]
+        temperature: Option<f32>,
         #[arg(long)]
         json: bool,
     },
@@ -166,6 +168,7 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let bytes = synthesis::load_model_bytes(model.as_deref())?;
             let m = synthesis::model(&bytes)?;
+            let temperature = temperature.unwrap_or(m.default_temperature());
             let poses = if let Some(c) = &control_npy {
                 let control = npyio::read_npy(c)?;
                 let z = z_npy.as_deref().map(npyio::read_npy).transpose()?;
@@ -221,6 +224,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             let bytes = synthesis::load_model_bytes(model.as_deref())?;
             let m = synthesis::model(&bytes)?;
+            let temperature = temperature.unwrap_or(m.default_temperature());
             let seeds: Vec<u64> = (0..seeds).collect();
             let results = evaluate::evaluate_all(
                 &m,

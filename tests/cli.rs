@@ -253,6 +253,13 @@ fn inspect_and_bench_report_the_model() {
         text.contains("flow_steps") && text.contains("features.pad"),
         "{text}"
     );
+    let temperature = stylegestures::synthesis::model(stylegestures::synthesis::DEFAULT_MODEL)
+        .unwrap()
+        .default_temperature();
+    assert!(
+        text.contains(&format!("default_temperature      {temperature}\n")),
+        "inspect shows the blob's default temperature: {text}"
+    );
     let json = run_ok(exe().args(["bench", "--frames", "20", "--warmup", "2", "--json"]));
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     for k in [

@@ -149,3 +149,58 @@ fn non_finite_weights_are_refused() {
         );
     }
 }
+
+/// The blob re-encoded with a default temperature of `t` (bypassing the encoder's check).
+fn with_temperature_bytes(t: f32) -> Vec<u8> {
+    // Version 2's section is the last field: its f32 is the 4 bytes before the CRC.
+    let mut m = blob();
+    let at = m.len() - 8;
+    m[at..at + 4].copy_from_slice(&t.to_le_bytes());
+    fix_crc(&mut m);
+    m
+}
+
+#[test]
+fn version_1_blobs_still_load_with_temperature_1() {
+    let b = blob();
+    let mut decoded = Blob::from_bytes(&b).unwrap();
+    decoded.synthesis.temperature = 0.4;
+    decoded.version = 1;
+    let v1 = decoded.to_vec().unwrap();
+    assert_eq!(v1.len(), b.len() - 4, "version 1 has no synthesis section");
+    let back = Blob::from_bytes(&v1).unwrap();
+    assert_eq!(back.version, 1);
+    assert_eq!(back.synthesis.temperature, 1.0);
+    assert_eq!(Model::from_bytes(&v1).unwrap().default_temperature(), 1.0);
+}
+
+#[test]
+fn default_temperature_is_stored_and_used() {
+    let m = with_temperature_bytes(0.35);
+    let model = Model::from_bytes(&m).unwrap();
+    assert_eq!(model.default_temperature(), 0.35);
+    assert_eq!(
+        Blob::from_bytes(&m).unwrap().to_vec().unwrap(),
+        m,
+        "decode -> encode keeps it"
+    );
+    let mut arena = vec![0f32; model.arena_len()];
+    let synth = stylegestures_runtime::Synthesizer::new(&model, &mut arena, 0).unwrap();
+    assert_eq!(synth.temperature(), 0.35, "a synthesizer starts at it");
+}
+
+#[test]
+fn bad_default_temperatures_are_refused() {
+    let expected = Error::BadSynthesisDefaults("temperature must be finite and in 0..=4");
+    let b = blob();
+    for bad in [f32::NAN, f32::INFINITY, -0.5, 4.5] {
+        assert_eq!(
+            Blob::from_bytes(&with_temperature_bytes(bad)).unwrap_err(),
+            expected,
+            "{bad}"
+        );
+        let mut decoded = Blob::from_bytes(&b).unwrap();
+        decoded.synthesis.temperature = bad;
+        assert_eq!(decoded.to_vec().unwrap_err(), expected, "encoder, {bad}");
+    }
+}

@@ -117,6 +117,12 @@ impl<'a> Model<'a> {
         }
     }
 
+    /// The temperature synthesis uses unless told otherwise (the blob's, 1 for a version-1
+    /// blob).
+    pub fn default_temperature(&self) -> f32 {
+        self.blob.synthesis.temperature
+    }
+
     /// Bytes of weight data read per frame.
     pub fn weight_bytes(&self) -> usize {
         self.blob.weight_bytes()

@@ -199,7 +199,7 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
             control,
             rng: Pcg32::new(seed),
             seed,
-            temperature: 1.0,
+            temperature: model.default_temperature(),
             controls_in: 0,
             poses_out: 0,
         };
@@ -211,13 +211,19 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
         })
     }
 
-    /// Sampling temperature (standard deviation of the latent; default 1).
+    /// Sampling temperature (standard deviation of the latent; default: the model's,
+    /// [`Model::default_temperature`]).
     pub fn set_temperature(&mut self, t: f32) -> Result<()> {
         if !(t.is_finite() && t >= 0.0) {
             return Err(Error::BadConfig("temperature must be finite and >= 0"));
         }
         self.core.temperature = t;
         Ok(())
+    }
+
+    /// The sampling temperature in use.
+    pub fn temperature(&self) -> f32 {
+        self.core.temperature
     }
 
     /// Starts over: zero RNN states and windows, the PRNG re-seeded with the same seed.

@@ -70,6 +70,10 @@ enum Command {
         output: PathBuf,
         #[arg(long, value_enum, default_value_t = Quant::Int8)]
         quant: Quant,
+        /// The temperature `synth` and `evaluate` use when not given one (recorded in the
+        /// blob; `inspect` shows it). 1 samples the learnt distribution, 0 its mode.
+        #[arg(long, default_value_t = 1.0)]
+        temperature: f32,
     },
     /// Write a synthetic speaker's speech WAVs and matching gesture BVHs (a training test bed).
     MakeDemoData {
@@ -162,8 +166,13 @@ fn run(cli: Cli) -> Result<()> {
             let r = training::heldout_nll(&run, &data, pose_dropout, seed)?;
             println!("{}", serde_json::to_string(&r)?);
         }
-        Command::Export { run, output, quant } => {
-            let blob = training::export_run(&run, quant)?;
+        Command::Export {
+            run,
+            output,
+            quant,
+            temperature,
+        } => {
+            let blob = training::export_run(&run, quant, temperature)?;
             fsutil::write_atomic(&output, &blob)?;
             eprintln!("wrote {} ({} bytes)", output.display(), blob.len());
         }

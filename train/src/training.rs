@@ -298,15 +298,18 @@ pub fn run_training(
     train::train(&source, &cfg, run_dir, opts.resume, &mut on_sample)
 }
 
-/// The blob of a training run (its latest checkpoint), folded and quantised.
-pub fn export_run(run_dir: &Path, quant: Quant) -> Result<Vec<u8>> {
+/// The blob of a training run (its latest checkpoint), folded and quantised, with the
+/// default synthesis temperature `temperature`.
+pub fn export_run(run_dir: &Path, quant: Quant, temperature: f32) -> Result<Vec<u8>> {
     let (params, _cfg) = train::load_run_params(run_dir)?;
     let run_data = RunData::load(if run_dir.is_file() {
         run_dir.parent().unwrap_or(Path::new("."))
     } else {
         run_dir
     })?;
-    build_blob(&params, &run_data.blob_meta(&params)?, quant)
+    let mut meta = run_data.blob_meta(&params)?;
+    meta.default_temperature = temperature;
+    build_blob(&params, &meta, quant)
 }
 
 /// Seconds per training step of the original PyTorch code (K 4, H 64, batch 80 x 95 frames,

@@ -161,7 +161,7 @@ fn trainer_learns_a_strong_audio_coupling() {
     let audio = stylegestures::audio::read_wav(&wav).unwrap();
     let env60 = envelope(&audio, truth.frames());
     let truth_corr = correlation(&z_rotation(&truth, "RightArm"), &env60);
-    let blob = export_run(&speech_run, Quant::F32).unwrap();
+    let blob = export_run(&speech_run, Quant::F32, 1.0).unwrap();
     let model = stylegestures::synthesis::model(&blob).unwrap();
     for (seed, temperature) in [(0, 1.0), (1, 1.0), (0, 0.0)] {
         let poses = stylegestures::synthesis::synth_wav(&model, &wav, seed, temperature).unwrap();

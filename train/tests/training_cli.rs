@@ -62,14 +62,12 @@ fn demo_data_train_export_synth() {
     run_ok(train_cmd(&data, &run, &cfg6).arg("--resume"));
 
     let blob = dir.path().join("m.sgw");
-    run_ok(
-        exe()
-            .arg("export")
-            .arg(&run)
-            .arg("-o")
-            .arg(&blob)
-            .args(["--quant", "f32"]),
-    );
+    run_ok(exe().arg("export").arg(&run).arg("-o").arg(&blob).args([
+        "--quant",
+        "f32",
+        "--temperature",
+        "0.6",
+    ]));
     // The exported blob synthesises (what `stylegestures synth --model` does; that binary is
     // the host crate's, tested in tests/cli.rs).
     let wav = Path::new(concat!(
@@ -78,6 +76,11 @@ fn demo_data_train_export_synth() {
     ));
     let bytes = std::fs::read(&blob).unwrap();
     let model = stylegestures::synthesis::model(&bytes).unwrap();
+    assert_eq!(
+        model.default_temperature(),
+        0.6,
+        "export records --temperature"
+    );
     let poses = stylegestures::synthesis::synth_wav(&model, wav, 0, 1.0).unwrap();
     let text = stylegestures::bvh_out::poses_to_bvh(&model, &poses).unwrap();
     let bvh = stylegestures::bvh::Bvh::parse(&text).unwrap();

@@ -28,6 +28,8 @@ pub enum Error {
     BadFeatures(&'static str),
     /// The skeleton section is inconsistent.
     BadSkeleton(&'static str),
+    /// The synthesis defaults (version 2) are out of range.
+    BadSynthesisDefaults(&'static str),
 }
 
 impl fmt::Display for Error {
@@ -37,7 +39,8 @@ impl fmt::Display for Error {
             Error::BadMagic => f.write_str("not a stylegestures weight blob (bad magic)"),
             Error::UnsupportedVersion(v) => write!(
                 f,
-                "unsupported weight format version {v} (this build reads version {})",
+                "unsupported weight format version {v} (this build reads versions {} to {})",
+                crate::OLDEST_FORMAT_VERSION,
                 crate::FORMAT_VERSION
             ),
             Error::ChecksumMismatch => f.write_str("weight blob is corrupt (CRC-32 mismatch)"),
@@ -51,6 +54,7 @@ impl fmt::Display for Error {
             Error::BadTensor(what) => write!(f, "bad tensor: {what}"),
             Error::BadFeatures(what) => write!(f, "bad feature description: {what}"),
             Error::BadSkeleton(what) => write!(f, "bad skeleton: {what}"),
+            Error::BadSynthesisDefaults(what) => write!(f, "bad synthesis defaults: {what}"),
         }
     }
 }

@@ -1,13 +1,17 @@
 //! The blob's structure. Field order is the wire order (postcard); any change to it is a
-//! new [`FORMAT_VERSION`].
+//! new [`FORMAT_VERSION`]. A version adds sections after the last one, so that a reader of
+//! version N also reads every older version: version 1 ends with [`Blob::notes`]; version 2
+//! appends [`SynthesisDefaults`].
 
 use crate::{crc32, Error, Result, Tensor};
 use serde::{Deserialize, Serialize};
 
 /// First four bytes of every blob.
 pub const MAGIC: [u8; 4] = *b"SGW\x01";
-/// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 1;
+/// The format version this build writes; it reads this one and every older one.
+pub const FORMAT_VERSION: u16 = 2;
+/// The oldest format version this build reads.
+pub const OLDEST_FORMAT_VERSION: u16 = 1;
 /// Most flow steps a blob may hold (the GENEA entry has 16).
 pub const MAX_STEPS: usize = 32;
 /// Most RNN layers per coupling network (StyleGestures always uses 2).
@@ -171,6 +175,24 @@ pub struct Skeleton<'a> {
     pub pose_joints: &'a str,
 }
 
+/// How to synthesise when the caller does not say (format version 2; a version-1 blob reads
+/// as [`SynthesisDefaults::default`]).
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct SynthesisDefaults {
+    /// Latent temperature (scale of the sampled noise): 1 samples the learnt distribution,
+    /// 0 gives its mode. Finite and in `0..=MAX_TEMPERATURE`.
+    pub temperature: f32,
+}
+
+/// The largest default temperature a blob may hold (beyond about 1.5 samples are noise).
+pub const MAX_TEMPERATURE: f32 = 4.0;
+
+impl Default for SynthesisDefaults {
+    fn default() -> Self {
+        SynthesisDefaults { temperature: 1.0 }
+    }
+}
+
 /// A whole weight blob.
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct Blob<'a> {
@@ -187,6 +209,10 @@ pub struct Blob<'a> {
     pub skeleton: Option<Skeleton<'a>>,
     /// Free text: provenance, and what is missing (e.g. "identity scalers").
     pub notes: &'a str,
+    /// Version 2's section. Not part of the derived encoding: it is (de)coded after the
+    /// version-1 fields, and only for version >= 2 (see the module docs).
+    #[serde(skip)]
+    pub synthesis: SynthesisDefaults,
 }
 
 impl<'a> Blob<'a> {
@@ -206,7 +232,7 @@ impl<'a> Blob<'a> {
         // The version is checked before the checksum so an old file says so.
         let (version, _) =
             postcard::take_from_bytes::<u16>(&bytes[4..]).map_err(|_| Error::TooShort)?;
-        if version != FORMAT_VERSION {
+        if !(OLDEST_FORMAT_VERSION..=FORMAT_VERSION).contains(&version) {
             return Err(Error::UnsupportedVersion(version));
         }
         let (body, tail) = bytes.split_at(bytes.len() - 4);
@@ -214,8 +240,14 @@ impl<'a> Blob<'a> {
         if crc32(body) != stored {
             return Err(Error::ChecksumMismatch);
         }
-        let (blob, rest) =
+        let (mut blob, mut rest) =
             postcard::take_from_bytes::<Blob<'a>>(body).map_err(|_| Error::Decode)?;
+        if blob.version >= 2 {
+            let (synthesis, after) =
+                postcard::take_from_bytes::<SynthesisDefaults>(rest).map_err(|_| Error::Decode)?;
+            blob.synthesis = synthesis;
+            rest = after;
+        }
         if !rest.is_empty() {
             return Err(Error::TrailingBytes);
         }
@@ -228,6 +260,10 @@ impl<'a> Blob<'a> {
     pub fn to_vec(&self) -> Result<alloc::vec::Vec<u8>> {
         self.validate()?;
         let mut out = postcard::to_allocvec(self).map_err(|_| Error::Encode)?;
+        if self.version >= 2 {
+            let section = postcard::to_allocvec(&self.synthesis).map_err(|_| Error::Encode)?;
+            out.extend_from_slice(&section);
+        }
         let crc = crc32(&out);
         out.extend_from_slice(&crc.to_le_bytes());
         Ok(out)

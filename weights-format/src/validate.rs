@@ -184,6 +184,15 @@ fn validate_features(f: &Features<'_>, sizes: &ModelSizes) -> Result<()> {
 impl Blob<'_> {
     /// Checks every dimension, shape and byte length; returns the derived sizes.
     pub fn validate(&self) -> Result<ModelSizes> {
+        if !(crate::OLDEST_FORMAT_VERSION..=crate::FORMAT_VERSION).contains(&self.version) {
+            return Err(Error::UnsupportedVersion(self.version));
+        }
+        let t = self.synthesis.temperature;
+        if !(t.is_finite() && (0.0..=crate::MAX_TEMPERATURE).contains(&t)) {
+            return Err(Error::BadSynthesisDefaults(
+                "temperature must be finite and in 0..=4",
+            ));
+        }
         let s = ModelSizes::from_dims(&self.dims)?;
         validate_features(&self.features, &s)?;
         let sc = &self.scalers;

@@ -1,0 +1,275 @@
+//! Matrix-vector kernels for stylegestures' weight types, after tract-linalg's shape: a
+//! portable definition ([`Kernels`]), a scalar reference variant ([`scalar`]), and
+//! per-architecture variants (x86-64 AVX2 and AVX-512, aarch64 NEON).
+//!
+//! Every kernel computes `y = W x` (or `y += W x`) for a row-major `W` stored as little-endian
+//! bytes, as the weight blob holds it:
+//! - f32 and f16 weights multiply f32 activations;
+//! - int8 weights (one f32 scale per row) multiply activations quantised to 13-bit integers
+//!   per vector ([`quantize_activations`]), accumulated exactly in i32. Every variant gives
+//!   bit-identical int8 results; f32 and f16 results differ only by summation order.
+//!
+//! Which variant runs: [`Kernels::best`]. With the `std` feature it detects CPU features at
+//! run time (call it once, at load); without, it picks what `cfg(target_feature)` enables.
+//! `unsafe` is confined to the SIMD variants, each block with its `// SAFETY:` argument.
+#![no_std]
+#![deny(unsafe_op_in_unsafe_fn)]
+
+#[cfg(feature = "std")]
+extern crate std;
+
+#[cfg(target_arch = "aarch64")]
+mod aarch64;
+pub mod scalar;
+#[cfg(target_arch = "x86_64")]
+mod x86_64;
+
+/// Largest magnitude of a quantised activation (13 bits). With int8 weights a block of
+/// [`INT_BLOCK`] products sums to at most 128 * 4095 * 4096 < 2^31, so i32 never overflows.
+pub const ACTIVATION_MAX: i16 = 4095;
+/// Columns accumulated in i32 before the partial sum is moved to f32.
+pub const INT_BLOCK: usize = 4096;
+
+/// A shape that does not fit the kernel's slices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShapeError {
+    /// The weight bytes are not `rows * cols * element size` (rows = `y.len()`, cols =
+    /// `x.len()`).
+    Weights,
+    /// Int8: not one 4-byte scale per row.
+    Scales,
+    /// Int8: the activation scratch is shorter than `x`.
+    Scratch,
+}
+
+impl core::fmt::Display for ShapeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            ShapeError::Weights => "weight bytes do not match rows x cols",
+            ShapeError::Scales => "int8 weights need one f32 scale per row",
+            ShapeError::Scratch => "activation scratch is shorter than the input",
+        })
+    }
+}
+
+/// `y[r] (+)= sum_c W[r, c] x[c]`. The caller checked `w.len() == y.len() * x.len() * size`.
+pub(crate) type FloatKernel = fn(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool);
+/// `y[r] (+)= scale[r] * x_scale * sum_c W[r, c] xq[c]`. The caller checked the lengths
+/// (`values`: rows x cols, `scales`: 4 x rows, `xq`: cols).
+pub(crate) type IntKernel =
+    fn(values: &[u8], scales: &[u8], xq: &[i16], x_scale: f32, y: &mut [f32], accumulate: bool);
+
+/// One variant: a name and a kernel per weight type.
+#[derive(Clone, Copy)]
+pub struct Kernels {
+    name: &'static str,
+    f32: FloatKernel,
+    f16: FloatKernel,
+    i8: IntKernel,
+}
+
+impl core::fmt::Debug for Kernels {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Kernels").field("name", &self.name).finish()
+    }
+}
+
+impl PartialEq for Kernels {
+    fn eq(&self, other: &Self) -> bool {
+        self.name == other.name
+    }
+}
+
+impl Kernels {
+    /// The portable reference.
+    pub const SCALAR: Kernels = Kernels {
+        name: "scalar",
+        f32: scalar::matvec_f32,
+        f16: scalar::matvec_f16,
+        i8: scalar::matvec_i8,
+    };
+
+    /// The fastest variant this CPU runs: by run-time detection with `std`, else by the
+    /// target features the build enables.
+    pub fn best() -> Kernels {
+        Self::available().last().unwrap_or(Self::SCALAR)
+    }
+
+    /// Every variant this CPU can run, slowest (the scalar reference) first.
+    pub fn available() -> impl Iterator<Item = Kernels> {
+        let mut out = [None; 5];
+        out[0] = Some(Self::SCALAR);
+        #[cfg(target_arch = "x86_64")]
+        {
+            out[1] = x86_64::avx2();
+            out[2] = x86_64::avx512();
+            out[3] = x86_64::avx512vnni();
+        }
+        #[cfg(target_arch = "aarch64")]
+        {
+            out[1] = aarch64::neon();
+        }
+        out.into_iter().flatten()
+    }
+
+    /// The available variant called `name` (`scalar`, `avx2`, `avx512`, `avx512vnni`, `neon`).
+    pub fn by_name(name: &str) -> Option<Kernels> {
+        Self::available().find(|k| k.name == name)
+    }
+
+    pub fn name(&self) -> &'static str {
+        self.name
+    }
+
+    /// `y = W x` (or `y += W x`), `W` f32, `y.len()` rows by `x.len()` columns.
+    pub fn matvec_f32(
+        &self,
+        w: &[u8],
+        x: &[f32],
+        y: &mut [f32],
+        accumulate: bool,
+    ) -> Result<(), ShapeError> {
+        check_weights(w, 4, x.len(), y.len())?;
+        (self.f32)(w, x, y, accumulate);
+        Ok(())
+    }
+
+    /// As [`matvec_f32`](Self::matvec_f32) with f16 weights.
+    pub fn matvec_f16(
+        &self,
+        w: &[u8],
+        x: &[f32],
+        y: &mut [f32],
+        accumulate: bool,
+    ) -> Result<(), ShapeError> {
+        check_weights(w, 2, x.len(), y.len())?;
+        (self.f16)(w, x, y, accumulate);
+        Ok(())
+    }
+
+    /// As [`matvec_f32`](Self::matvec_f32) with int8 weights (`values`, and one f32 scale
+    /// per row in `scales`); `x` is quantised into `scratch` first (see
+    /// [`quantize_activations`]). A non-finite `x` gives NaN rows.
+    pub fn matvec_i8(
+        &self,
+        values: &[u8],
+        scales: &[u8],
+        x: &[f32],
+        scratch: &mut [i16],
+        y: &mut [f32],
+        accumulate: bool,
+    ) -> Result<(), ShapeError> {
+        check_weights(values, 1, x.len(), y.len())?;
+        if Some(scales.len()) != y.len().checked_mul(4) {
+            return Err(ShapeError::Scales);
+        }
+        let xq = scratch.get_mut(..x.len()).ok_or(ShapeError::Scratch)?;
+        match quantize_activations(x, xq) {
+            Some(x_scale) => (self.i8)(values, scales, xq, x_scale, y, accumulate),
+            None => y.iter_mut().for_each(|v| *v = f32::NAN),
+        }
+        Ok(())
+    }
+}
+
+fn check_weights(w: &[u8], size: usize, cols: usize, rows: usize) -> Result<(), ShapeError> {
+    match rows.checked_mul(cols).and_then(|n| n.checked_mul(size)) {
+        Some(n) if n == w.len() => Ok(()),
+        _ => Err(ShapeError::Weights),
+    }
+}
+
+/// Quantises `x` symmetrically to integers in `-ACTIVATION_MAX..=ACTIVATION_MAX` (round to
+/// nearest) and returns the scale (`x ~ scale * xq`), `None` if `x` is not finite. The error
+/// per element is at most `max|x| / (2 * 4095)`, 1.2e-4 of the largest activation.
+pub fn quantize_activations(x: &[f32], xq: &mut [i16]) -> Option<f32> {
+    let mut max = 0f32;
+    for &v in x {
+        let a = v.abs();
+        if !a.is_finite() {
+            return None;
+        }
+        max = max.max(a);
+    }
+    if max == 0.0 {
+        xq.iter_mut().for_each(|q| *q = 0);
+        return Some(0.0);
+    }
+    let scale = max / ACTIVATION_MAX as f32;
+    let inv = ACTIVATION_MAX as f32 / max;
+    for (q, &v) in xq.iter_mut().zip(x) {
+        let t = v * inv;
+        // Round half away from zero; `as` truncates, and saturates (never past the range,
+        // since |t| <= 4095 up to rounding).
+        let r = if t >= 0.0 { t + 0.5 } else { t - 0.5 } as i32;
+        *q = r.clamp(-(ACTIVATION_MAX as i32), ACTIVATION_MAX as i32) as i16;
+    }
+    Some(scale)
+}
+
+/// Stores `d` into `y`, or adds it when accumulating.
+#[inline(always)]
+pub(crate) fn store(y: &mut f32, d: f32, accumulate: bool) {
+    if accumulate {
+        *y += d
+    } else {
+        *y = d
+    }
+}
+
+/// The f32 value of little-endian bytes `b[0..4]`.
+#[inline(always)]
+pub(crate) fn le_f32(b: &[u8]) -> f32 {
+    f32::from_le_bytes([b[0], b[1], b[2], b[3]])
+}
+
+/// Row loop of a float kernel: `dot(row bytes, x)` per row (`size` bytes per weight).
+#[inline(always)]
+pub(crate) fn float_rows(
+    w: &[u8],
+    size: usize,
+    x: &[f32],
+    y: &mut [f32],
+    accumulate: bool,
+    dot: impl Fn(&[u8], &[f32]) -> f32,
+) {
+    let row_bytes = size * x.len();
+    if row_bytes == 0 {
+        y.iter_mut().for_each(|v| store(v, 0.0, accumulate));
+        return;
+    }
+    for (yv, row) in y.iter_mut().zip(w.chunks_exact(row_bytes)) {
+        store(yv, dot(row, x), accumulate);
+    }
+}
+
+/// Row loop of an int8 kernel: `dot(row block, xq block)` is the exact i32 sum of a block of
+/// at most [`INT_BLOCK`] columns. Every variant moves each block's sum to f32 in the same
+/// order, so int8 results are bit-identical across variants.
+#[inline(always)]
+pub(crate) fn int_rows(
+    values: &[u8],
+    scales: &[u8],
+    xq: &[i16],
+    x_scale: f32,
+    y: &mut [f32],
+    accumulate: bool,
+    dot: impl Fn(&[u8], &[i16]) -> i32,
+) {
+    let cols = xq.len();
+    if cols == 0 {
+        y.iter_mut().for_each(|v| store(v, 0.0, accumulate));
+        return;
+    }
+    for ((yv, row), s) in y
+        .iter_mut()
+        .zip(values.chunks_exact(cols))
+        .zip(scales.chunks_exact(4))
+    {
+        let mut total = 0f32;
+        for (rb, xb) in row.chunks(INT_BLOCK).zip(xq.chunks(INT_BLOCK)) {
+            total += dot(rb, xb) as f32;
+        }
+        store(yv, total * (le_f32(s) * x_scale), accumulate);
+    }
+}

@@ -1,0 +1,92 @@
+//! The portable reference variant: plain Rust, no `unsafe`. Fixed-width chunks with
+//! independent accumulators let the compiler vectorise it for whatever the build targets.
+
+use crate::{float_rows, int_rows, le_f32};
+
+const LANES: usize = 8;
+
+/// Dot product of one f32 row (little-endian bytes) with `x`.
+#[inline]
+pub fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
+    let mut acc = [0f32; LANES];
+    let rows = row.chunks_exact(4 * LANES);
+    let xs = x.chunks_exact(LANES);
+    let (row_tail, x_tail) = (rows.remainder(), xs.remainder());
+    for (r, xv) in rows.zip(xs) {
+        for l in 0..LANES {
+            acc[l] += le_f32(&r[4 * l..4 * l + 4]) * xv[l];
+        }
+    }
+    let mut sum = acc.iter().sum::<f32>();
+    for (r, xv) in row_tail.chunks_exact(4).zip(x_tail) {
+        sum += le_f32(r) * xv;
+    }
+    sum
+}
+
+/// Half to single precision without branches, so the loop vectorises: the exponent and
+/// mantissa bits moved into f32 position and scaled by 2^112 give every normal and subnormal
+/// half exactly (infinities and NaNs, which export never writes, become large finite values).
+#[inline]
+pub fn f16_to_f32(h: u16) -> f32 {
+    let magnitude = f32::from_bits(((h & 0x7FFF) as u32) << 13) * f32::from_bits(0x7780_0000);
+    f32::from_bits(magnitude.to_bits() | (((h & 0x8000) as u32) << 16))
+}
+
+/// Dot product of one f16 row with `x`.
+#[inline]
+pub fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
+    let mut acc = [0f32; LANES];
+    let rows = row.chunks_exact(2 * LANES);
+    let xs = x.chunks_exact(LANES);
+    let (row_tail, x_tail) = (rows.remainder(), xs.remainder());
+    let h = |b: &[u8]| f16_to_f32(u16::from_le_bytes([b[0], b[1]]));
+    for (r, xv) in rows.zip(xs) {
+        for l in 0..LANES {
+            acc[l] += h(&r[2 * l..2 * l + 2]) * xv[l];
+        }
+    }
+    let mut sum = acc.iter().sum::<f32>();
+    for (r, xv) in row_tail.chunks_exact(2).zip(x_tail) {
+        sum += h(r) * xv;
+    }
+    sum
+}
+
+/// Exact i32 dot product of int8 weights with quantised activations (one block).
+#[inline]
+pub fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
+    let mut acc = [0i32; LANES];
+    let rows = row.chunks_exact(LANES);
+    let xs = xq.chunks_exact(LANES);
+    let (row_tail, x_tail) = (rows.remainder(), xs.remainder());
+    for (r, xv) in rows.zip(xs) {
+        for l in 0..LANES {
+            acc[l] = acc[l].wrapping_add(r[l] as i8 as i32 * xv[l] as i32);
+        }
+    }
+    let mut sum = acc.iter().fold(0i32, |a, &b| a.wrapping_add(b));
+    for (r, xv) in row_tail.iter().zip(x_tail) {
+        sum = sum.wrapping_add(*r as i8 as i32 * *xv as i32);
+    }
+    sum
+}
+
+pub(crate) fn matvec_f32(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
+    float_rows(w, 4, x, y, accumulate, dot_f32)
+}
+
+pub(crate) fn matvec_f16(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
+    float_rows(w, 2, x, y, accumulate, dot_f16)
+}
+
+pub(crate) fn matvec_i8(
+    values: &[u8],
+    scales: &[u8],
+    xq: &[i16],
+    x_scale: f32,
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    int_rows(values, scales, xq, x_scale, y, accumulate, dot_i8)
+}

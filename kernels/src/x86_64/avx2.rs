@@ -1,0 +1,146 @@
+//! AVX2 + FMA + F16C: 8 f32 lanes, four independent accumulators (32 columns per step).
+
+use crate::scalar;
+use crate::{float_rows, int_rows};
+use core::arch::x86_64::*;
+
+pub(super) fn matvec_f32(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
+    // SAFETY: this function is only reachable through `super::avx2()`, which checked that the
+    // CPU has AVX2, FMA and F16C.
+    float_rows(w, 4, x, y, accumulate, |r, x| unsafe { dot_f32(r, x) })
+}
+
+pub(super) fn matvec_f16(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
+    // SAFETY: as in `matvec_f32`, the CPU has AVX2, FMA and F16C.
+    float_rows(w, 2, x, y, accumulate, |r, x| unsafe { dot_f16(r, x) })
+}
+
+pub(super) fn matvec_i8(
+    values: &[u8],
+    scales: &[u8],
+    xq: &[i16],
+    x_scale: f32,
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    // SAFETY: as in `matvec_f32`, the CPU has AVX2.
+    int_rows(values, scales, xq, x_scale, y, accumulate, |r, x| unsafe {
+        dot_i8(r, x)
+    })
+}
+
+#[target_feature(enable = "avx2")]
+fn hsum_ps(v: __m256) -> f32 {
+    let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+    let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
+    let s = _mm_add_ss(s, _mm_shuffle_ps(s, s, 1));
+    _mm_cvtss_f32(s)
+}
+
+#[target_feature(enable = "avx2")]
+fn hsum_epi32(v: __m256i) -> i32 {
+    let s = _mm_add_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
+    let s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0b01_00_11_10));
+    let s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0b10_11_00_01));
+    _mm_cvtsi128_si32(s)
+}
+
+/// `row` holds `x.len()` little-endian f32 (checked by the caller's chunking).
+#[target_feature(enable = "avx2,fma")]
+fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
+    let n = x.len().min(row.len() / 4);
+    let (rp, xp) = (row.as_ptr(), x.as_ptr());
+    let mut acc = [_mm256_setzero_ps(); 4];
+    let mut c = 0;
+    while c + 32 <= n {
+        for (k, a) in acc.iter_mut().enumerate() {
+            let i = c + 8 * k;
+            // SAFETY: i + 8 <= n, so 8 f32 of `x` and 32 bytes of `row` from element i are
+            // in bounds; loadu has no alignment requirement.
+            let (wv, xv) = unsafe {
+                (
+                    _mm256_loadu_ps(rp.add(4 * i).cast()),
+                    _mm256_loadu_ps(xp.add(i)),
+                )
+            };
+            *a = _mm256_fmadd_ps(wv, xv, *a);
+        }
+        c += 32;
+    }
+    while c + 8 <= n {
+        // SAFETY: c + 8 <= n, as above.
+        let (wv, xv) = unsafe {
+            (
+                _mm256_loadu_ps(rp.add(4 * c).cast()),
+                _mm256_loadu_ps(xp.add(c)),
+            )
+        };
+        acc[0] = _mm256_fmadd_ps(wv, xv, acc[0]);
+        c += 8;
+    }
+    let s = _mm256_add_ps(_mm256_add_ps(acc[0], acc[1]), _mm256_add_ps(acc[2], acc[3]));
+    hsum_ps(s) + scalar::dot_f32(&row[4 * c..], &x[c..])
+}
+
+/// `row` holds `x.len()` little-endian f16.
+#[target_feature(enable = "avx2,fma,f16c")]
+fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
+    let n = x.len().min(row.len() / 2);
+    let (rp, xp) = (row.as_ptr(), x.as_ptr());
+    let mut acc = [_mm256_setzero_ps(); 4];
+    let mut c = 0;
+    while c + 32 <= n {
+        for (k, a) in acc.iter_mut().enumerate() {
+            let i = c + 8 * k;
+            // SAFETY: i + 8 <= n: 16 bytes of `row` and 8 f32 of `x` from element i are in
+            // bounds; unaligned loads.
+            let (wv, xv) = unsafe {
+                (
+                    _mm256_cvtph_ps(_mm_loadu_si128(rp.add(2 * i).cast())),
+                    _mm256_loadu_ps(xp.add(i)),
+                )
+            };
+            *a = _mm256_fmadd_ps(wv, xv, *a);
+        }
+        c += 32;
+    }
+    while c + 8 <= n {
+        // SAFETY: c + 8 <= n, as above.
+        let (wv, xv) = unsafe {
+            (
+                _mm256_cvtph_ps(_mm_loadu_si128(rp.add(2 * c).cast())),
+                _mm256_loadu_ps(xp.add(c)),
+            )
+        };
+        acc[0] = _mm256_fmadd_ps(wv, xv, acc[0]);
+        c += 8;
+    }
+    let s = _mm256_add_ps(_mm256_add_ps(acc[0], acc[1]), _mm256_add_ps(acc[2], acc[3]));
+    hsum_ps(s) + scalar::dot_f16(&row[2 * c..], &x[c..])
+}
+
+/// Exact i32 sum of `row[c] * xq[c]` (one block): weights widened to i16, `vpmaddwd`.
+#[target_feature(enable = "avx2")]
+fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
+    let n = xq.len().min(row.len());
+    let (rp, xp) = (row.as_ptr(), xq.as_ptr());
+    let mut acc = [_mm256_setzero_si256(); 2];
+    let mut c = 0;
+    while c + 32 <= n {
+        for (k, a) in acc.iter_mut().enumerate() {
+            let i = c + 16 * k;
+            // SAFETY: i + 16 <= n: 16 bytes of `row` and 16 i16 of `xq` from i are in
+            // bounds; unaligned loads.
+            let (wv, xv) = unsafe {
+                (
+                    _mm256_cvtepi8_epi16(_mm_loadu_si128(rp.add(i).cast())),
+                    _mm256_loadu_si256(xp.add(i).cast()),
+                )
+            };
+            *a = _mm256_add_epi32(*a, _mm256_madd_epi16(wv, xv));
+        }
+        c += 32;
+    }
+    let s = hsum_epi32(_mm256_add_epi32(acc[0], acc[1]));
+    s.wrapping_add(scalar::dot_i8(&row[c..], &xq[c..]))
+}

@@ -1,0 +1,172 @@
+//! AVX-512 F + BW: 16 f32 lanes, four independent accumulators (64 columns per step); int8
+//! either through `vpmaddwd` + add or, with VNNI, `vpdpwssd`.
+
+use crate::scalar;
+use crate::{float_rows, int_rows};
+use core::arch::x86_64::*;
+
+pub(super) fn matvec_f32(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
+    // SAFETY: only reachable through `super::avx512()` / `avx512vnni()`, which checked that
+    // the CPU has AVX-512 F and BW.
+    float_rows(w, 4, x, y, accumulate, |r, x| unsafe { dot_f32(r, x) })
+}
+
+pub(super) fn matvec_f16(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
+    // SAFETY: as in `matvec_f32`, the CPU has AVX-512 F.
+    float_rows(w, 2, x, y, accumulate, |r, x| unsafe { dot_f16(r, x) })
+}
+
+pub(super) fn matvec_i8(
+    values: &[u8],
+    scales: &[u8],
+    xq: &[i16],
+    x_scale: f32,
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    // SAFETY: as in `matvec_f32`, the CPU has AVX-512 F and BW.
+    int_rows(values, scales, xq, x_scale, y, accumulate, |r, x| unsafe {
+        dot_i8(r, x)
+    })
+}
+
+pub(super) fn matvec_i8_vnni(
+    values: &[u8],
+    scales: &[u8],
+    xq: &[i16],
+    x_scale: f32,
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    // SAFETY: only reachable through `super::avx512vnni()`, which checked AVX-512 F, BW and
+    // VNNI.
+    int_rows(values, scales, xq, x_scale, y, accumulate, |r, x| unsafe {
+        dot_i8_vnni(r, x)
+    })
+}
+
+/// `row` holds `x.len()` little-endian f32 (checked by the caller's chunking).
+#[target_feature(enable = "avx512f")]
+fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
+    let n = x.len().min(row.len() / 4);
+    let (rp, xp) = (row.as_ptr(), x.as_ptr());
+    let mut acc = [_mm512_setzero_ps(); 4];
+    let mut c = 0;
+    while c + 64 <= n {
+        for (k, a) in acc.iter_mut().enumerate() {
+            let i = c + 16 * k;
+            // SAFETY: i + 16 <= n, so 16 f32 of `x` and 64 bytes of `row` from element i are
+            // in bounds; loadu has no alignment requirement.
+            let (wv, xv) = unsafe {
+                (
+                    _mm512_loadu_ps(rp.add(4 * i).cast()),
+                    _mm512_loadu_ps(xp.add(i)),
+                )
+            };
+            *a = _mm512_fmadd_ps(wv, xv, *a);
+        }
+        c += 64;
+    }
+    while c + 16 <= n {
+        // SAFETY: c + 16 <= n, as above.
+        let (wv, xv) = unsafe {
+            (
+                _mm512_loadu_ps(rp.add(4 * c).cast()),
+                _mm512_loadu_ps(xp.add(c)),
+            )
+        };
+        acc[0] = _mm512_fmadd_ps(wv, xv, acc[0]);
+        c += 16;
+    }
+    let s = _mm512_add_ps(_mm512_add_ps(acc[0], acc[1]), _mm512_add_ps(acc[2], acc[3]));
+    _mm512_reduce_add_ps(s) + scalar::dot_f32(&row[4 * c..], &x[c..])
+}
+
+/// `row` holds `x.len()` little-endian f16.
+#[target_feature(enable = "avx512f")]
+fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
+    let n = x.len().min(row.len() / 2);
+    let (rp, xp) = (row.as_ptr(), x.as_ptr());
+    let mut acc = [_mm512_setzero_ps(); 4];
+    let mut c = 0;
+    while c + 64 <= n {
+        for (k, a) in acc.iter_mut().enumerate() {
+            let i = c + 16 * k;
+            // SAFETY: i + 16 <= n: 32 bytes of `row` and 16 f32 of `x` from element i are
+            // in bounds; unaligned loads.
+            let (wv, xv) = unsafe {
+                (
+                    _mm512_cvtph_ps(_mm256_loadu_si256(rp.add(2 * i).cast())),
+                    _mm512_loadu_ps(xp.add(i)),
+                )
+            };
+            *a = _mm512_fmadd_ps(wv, xv, *a);
+        }
+        c += 64;
+    }
+    while c + 16 <= n {
+        // SAFETY: c + 16 <= n, as above.
+        let (wv, xv) = unsafe {
+            (
+                _mm512_cvtph_ps(_mm256_loadu_si256(rp.add(2 * c).cast())),
+                _mm512_loadu_ps(xp.add(c)),
+            )
+        };
+        acc[0] = _mm512_fmadd_ps(wv, xv, acc[0]);
+        c += 16;
+    }
+    let s = _mm512_add_ps(_mm512_add_ps(acc[0], acc[1]), _mm512_add_ps(acc[2], acc[3]));
+    _mm512_reduce_add_ps(s) + scalar::dot_f16(&row[2 * c..], &x[c..])
+}
+
+/// Exact i32 sum of `row[c] * xq[c]` (one block): 32 weights widened to i16 per load.
+#[target_feature(enable = "avx512f,avx512bw")]
+fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
+    let n = xq.len().min(row.len());
+    let (rp, xp) = (row.as_ptr(), xq.as_ptr());
+    let mut acc = [_mm512_setzero_si512(); 2];
+    let mut c = 0;
+    while c + 64 <= n {
+        for (k, a) in acc.iter_mut().enumerate() {
+            let i = c + 32 * k;
+            // SAFETY: i + 32 <= n: 32 bytes of `row` and 32 i16 of `xq` from i are in
+            // bounds; unaligned loads.
+            let (wv, xv) = unsafe {
+                (
+                    _mm512_cvtepi8_epi16(_mm256_loadu_si256(rp.add(i).cast())),
+                    _mm512_loadu_si512(xp.add(i).cast()),
+                )
+            };
+            *a = _mm512_add_epi32(*a, _mm512_madd_epi16(wv, xv));
+        }
+        c += 64;
+    }
+    let s = _mm512_reduce_add_epi32(_mm512_add_epi32(acc[0], acc[1]));
+    s.wrapping_add(scalar::dot_i8(&row[c..], &xq[c..]))
+}
+
+/// As `dot_i8`, multiplying and accumulating with VNNI's `vpdpwssd`.
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+fn dot_i8_vnni(row: &[u8], xq: &[i16]) -> i32 {
+    let n = xq.len().min(row.len());
+    let (rp, xp) = (row.as_ptr(), xq.as_ptr());
+    let mut acc = [_mm512_setzero_si512(); 2];
+    let mut c = 0;
+    while c + 64 <= n {
+        for (k, a) in acc.iter_mut().enumerate() {
+            let i = c + 32 * k;
+            // SAFETY: i + 32 <= n: 32 bytes of `row` and 32 i16 of `xq` from i are in
+            // bounds; unaligned loads.
+            let (wv, xv) = unsafe {
+                (
+                    _mm512_cvtepi8_epi16(_mm256_loadu_si256(rp.add(i).cast())),
+                    _mm512_loadu_si512(xp.add(i).cast()),
+                )
+            };
+            *a = _mm512_dpwssd_epi32(*a, wv, xv);
+        }
+        c += 64;
+    }
+    let s = _mm512_reduce_add_epi32(_mm512_add_epi32(acc[0], acc[1]));
+    s.wrapping_add(scalar::dot_i8(&row[c..], &xq[c..]))
+}

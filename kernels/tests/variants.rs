@@ -1,0 +1,335 @@
+//! The shared suite: every variant this machine can run against the scalar reference, with
+//! odd sizes and tails, and the scalar reference against a plain f64 computation.
+
+use stylegestures_kernels::{quantize_activations, scalar, Kernels, ShapeError, ACTIVATION_MAX};
+
+/// Deterministic values in [-1, 1).
+fn values(n: usize, seed: u64) -> Vec<f32> {
+    let mut s = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (0..n)
+        .map(|_| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+        })
+        .collect()
+}
+
+const ROWS: [usize; 3] = [1, 3, 7];
+const COLS: [usize; 17] = [
+    0, 1, 5, 8, 15, 16, 17, 31, 32, 33, 63, 64, 65, 100, 129, 949, 4097,
+];
+
+fn f32_bytes(w: &[f32]) -> Vec<u8> {
+    w.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// Per row, sum |w x|: the scale of a float dot product's rounding error.
+fn abs_dots(w: &[f32], x: &[f32], rows: usize) -> Vec<f64> {
+    let cols = x.len();
+    (0..rows)
+        .map(|r| {
+            (0..cols)
+                .map(|c| (w[r * cols + c] * x[c]).abs() as f64)
+                .sum()
+        })
+        .collect()
+}
+
+fn exact_dots(w: &[f32], x: &[f32], rows: usize) -> Vec<f64> {
+    let cols = x.len();
+    (0..rows)
+        .map(|r| {
+            (0..cols)
+                .map(|c| w[r * cols + c] as f64 * x[c] as f64)
+                .sum()
+        })
+        .collect()
+}
+
+/// Float results agree with the exact sum within 1e-6 of sum |w x| (f32 rounding over at most
+/// a few thousand terms, accumulated in several lanes, is far below that).
+fn assert_close(got: &[f32], exact: &[f64], scale: &[f64], what: &str) {
+    for (r, ((g, e), s)) in got.iter().zip(exact).zip(scale).enumerate() {
+        let tol = 1e-6 * s + 1e-30;
+        assert!(
+            (*g as f64 - e).abs() <= tol,
+            "{what}, row {r}: {g} vs {e} (tolerance {tol})"
+        );
+    }
+}
+
+#[test]
+fn the_machine_s_variants_are_all_tested() {
+    let names: Vec<_> = Kernels::available().map(|k| k.name()).collect();
+    assert_eq!(names[0], "scalar");
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            assert!(names.contains(&"avx2"), "{names:?}");
+        }
+        if std::is_x86_feature_detected!("avx512bw") {
+            assert!(names.contains(&"avx512"), "{names:?}");
+        }
+        if std::is_x86_feature_detected!("avx512vnni") {
+            assert!(names.contains(&"avx512vnni"), "{names:?}");
+        }
+    }
+    #[cfg(target_arch = "aarch64")]
+    assert!(names.contains(&"neon"), "{names:?}");
+    assert_eq!(Kernels::best().name(), *names.last().unwrap());
+    eprintln!("variants: {names:?}");
+}
+
+#[test]
+fn f32_every_variant_matches_the_exact_sum() {
+    for rows in ROWS {
+        for cols in COLS {
+            let w = values(rows * cols, 1 + cols as u64);
+            let x = values(cols, 2 + rows as u64);
+            let (exact, scale) = (exact_dots(&w, &x, rows), abs_dots(&w, &x, rows));
+            let wb = f32_bytes(&w);
+            for k in Kernels::available() {
+                let mut y = vec![0.5f32; rows];
+                k.matvec_f32(&wb, &x, &mut y, false).unwrap();
+                assert_close(
+                    &y,
+                    &exact,
+                    &scale,
+                    &format!("{} f32 {rows}x{cols}", k.name()),
+                );
+                // accumulate adds to what is there
+                let mut y2 = vec![1.0f32; rows];
+                k.matvec_f32(&wb, &x, &mut y2, true).unwrap();
+                let shifted: Vec<f64> = exact.iter().map(|e| e + 1.0).collect();
+                let s2: Vec<f64> = scale.iter().map(|s| s + 1.0).collect();
+                assert_close(
+                    &y2,
+                    &shifted,
+                    &s2,
+                    &format!("{} f32 acc {rows}x{cols}", k.name()),
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn f16_every_variant_matches_the_exact_sum() {
+    for rows in ROWS {
+        for cols in COLS {
+            let w: Vec<f32> = values(rows * cols, 3 + cols as u64)
+                .into_iter()
+                .map(|v| half::f16::from_f32(v).to_f32())
+                .collect();
+            let wb: Vec<u8> = w
+                .iter()
+                .flat_map(|v| half::f16::from_f32(*v).to_bits().to_le_bytes())
+                .collect();
+            let x = values(cols, 4 + rows as u64);
+            let (exact, scale) = (exact_dots(&w, &x, rows), abs_dots(&w, &x, rows));
+            for k in Kernels::available() {
+                let mut y = vec![0f32; rows];
+                k.matvec_f16(&wb, &x, &mut y, false).unwrap();
+                assert_close(
+                    &y,
+                    &exact,
+                    &scale,
+                    &format!("{} f16 {rows}x{cols}", k.name()),
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn f16_conversion_is_exact_for_finite_values() {
+    for bits in 0u16..=0xFFFF {
+        let want = half::f16::from_bits(bits);
+        if want.is_finite() {
+            assert_eq!(
+                scalar::f16_to_f32(bits).to_bits(),
+                want.to_f32().to_bits(),
+                "{bits:#06x}"
+            );
+        }
+    }
+    // Through every variant's kernel: a one-hot x picks out each half of a row exactly.
+    let halves: Vec<u16> = (0u16..=0xFFFF)
+        .filter(|b| half::f16::from_bits(*b).is_finite())
+        .step_by(7)
+        .take(64 * 3 + 5)
+        .collect();
+    let wb: Vec<u8> = halves.iter().flat_map(|h| h.to_le_bytes()).collect();
+    for k in Kernels::available() {
+        for c in [0, 17, 64, halves.len() - 1] {
+            let mut x = vec![0f32; halves.len()];
+            x[c] = 1.0;
+            let mut y = [0f32];
+            k.matvec_f16(&wb, &x, &mut y, false).unwrap();
+            assert_eq!(
+                y[0],
+                half::f16::from_bits(halves[c]).to_f32(),
+                "{} column {c}",
+                k.name()
+            );
+        }
+    }
+}
+
+/// Int8 weights (the values, and per-row scales in [0.001, 0.01)) for a rows x cols matrix.
+fn int8_matrix(rows: usize, cols: usize, seed: u64) -> (Vec<u8>, Vec<u8>, Vec<f32>) {
+    let q: Vec<u8> = values(rows * cols, seed)
+        .into_iter()
+        .map(|v| ((v * 128.0).floor().clamp(-128.0, 127.0) as i8) as u8)
+        .collect();
+    let s: Vec<f32> = values(rows, seed + 100)
+        .into_iter()
+        .map(|v| 0.0055 + 0.0045 * v)
+        .collect();
+    (q, f32_bytes(&s), s)
+}
+
+#[test]
+fn int8_every_variant_is_bit_identical_to_scalar() {
+    for rows in ROWS {
+        for cols in COLS.into_iter().chain([4096, 8192 + 33]) {
+            let (q, sb, s) = int8_matrix(rows, cols, 5 + cols as u64);
+            let x: Vec<f32> = values(cols, 6 + rows as u64)
+                .iter()
+                .map(|v| 3.0 * v)
+                .collect();
+            let mut scratch = vec![0i16; cols];
+            let mut reference = vec![0f32; rows];
+            Kernels::SCALAR
+                .matvec_i8(&q, &sb, &x, &mut scratch, &mut reference, false)
+                .unwrap();
+            // The scalar result is the exact integer sum, scaled.
+            let mut xq = vec![0i16; cols];
+            let x_scale = quantize_activations(&x, &mut xq).unwrap();
+            for r in 0..rows {
+                let exact: f64 = (0..cols)
+                    .map(|c| (q[r * cols + c] as i8) as f64 * xq[c] as f64)
+                    .sum::<f64>()
+                    * s[r] as f64
+                    * x_scale as f64;
+                let scale: f64 = (0..cols)
+                    .map(|c| ((q[r * cols + c] as i8) as f64 * xq[c] as f64).abs())
+                    .sum::<f64>()
+                    * s[r] as f64
+                    * x_scale as f64;
+                assert!(
+                    (reference[r] as f64 - exact).abs() <= 1e-6 * scale + 1e-30,
+                    "scalar int8 {rows}x{cols} row {r}: {} vs {exact}",
+                    reference[r]
+                );
+            }
+            for k in Kernels::available() {
+                let mut y = vec![0f32; rows];
+                k.matvec_i8(&q, &sb, &x, &mut scratch, &mut y, false)
+                    .unwrap();
+                assert_eq!(
+                    y.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    reference.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    "{} int8 {rows}x{cols}",
+                    k.name()
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn int8_extremes_do_not_overflow() {
+    // Every weight -128, every activation at -4095: the largest block sum there is.
+    for cols in [4096, 4097, 3 * 4096] {
+        let q = vec![0x80u8; cols];
+        let sb = f32_bytes(&[1.0]);
+        let x = vec![-1.0f32; cols];
+        let mut scratch = vec![0i16; cols];
+        let want = 128.0 * cols as f64 / ACTIVATION_MAX as f64 * ACTIVATION_MAX as f64;
+        for k in Kernels::available() {
+            let mut y = [0f32];
+            k.matvec_i8(&q, &sb, &x, &mut scratch, &mut y, false)
+                .unwrap();
+            assert!(
+                ((y[0] as f64 - want) / want).abs() < 1e-6,
+                "{} {cols}: {} vs {want}",
+                k.name(),
+                y[0]
+            );
+        }
+    }
+}
+
+#[test]
+fn activation_quantisation_error_is_bounded() {
+    for n in [1, 7, 100, 949] {
+        let x: Vec<f32> = values(n, n as u64).iter().map(|v| 7.0 * v).collect();
+        let mut xq = vec![0i16; n];
+        let scale = quantize_activations(&x, &mut xq).unwrap();
+        let max = x.iter().fold(0f32, |m, v| m.max(v.abs()));
+        for (v, q) in x.iter().zip(&xq) {
+            assert!(q.unsigned_abs() <= ACTIVATION_MAX as u16);
+            // half a step, plus f32 rounding of the scale
+            assert!(
+                (v - *q as f32 * scale).abs() <= max / (2.0 * ACTIVATION_MAX as f32) * 1.001,
+                "{v} -> {q}"
+            );
+        }
+    }
+    let mut xq = [7i16; 3];
+    assert_eq!(quantize_activations(&[0.0; 3], &mut xq), Some(0.0));
+    assert_eq!(xq, [0; 3]);
+    assert_eq!(quantize_activations(&[1.0, f32::NAN], &mut xq[..2]), None);
+    assert_eq!(quantize_activations(&[f32::INFINITY], &mut xq[..1]), None);
+}
+
+#[test]
+fn non_finite_activations_give_nan_rows_in_int8() {
+    let (q, sb, _) = int8_matrix(2, 5, 9);
+    let mut scratch = [0i16; 5];
+    for k in Kernels::available() {
+        let mut y = [0f32; 2];
+        k.matvec_i8(
+            &q,
+            &sb,
+            &[1.0, 2.0, f32::NAN, 0.0, 1.0],
+            &mut scratch,
+            &mut y,
+            false,
+        )
+        .unwrap();
+        assert!(y.iter().all(|v| v.is_nan()), "{}", k.name());
+    }
+}
+
+#[test]
+fn wrong_shapes_are_errors() {
+    let k = Kernels::best();
+    let mut y = [0f32; 3];
+    let x = [0f32; 4];
+    assert_eq!(
+        k.matvec_f32(&[0; 47], &x, &mut y, false),
+        Err(ShapeError::Weights)
+    );
+    assert_eq!(
+        k.matvec_f16(&[0; 25], &x, &mut y, false),
+        Err(ShapeError::Weights)
+    );
+    let mut scratch = [0i16; 4];
+    assert_eq!(
+        k.matvec_i8(&[0; 12], &[0; 8], &x, &mut scratch, &mut y, false),
+        Err(ShapeError::Scales)
+    );
+    assert_eq!(
+        k.matvec_i8(&[0; 12], &[0; 12], &x, &mut scratch[..3], &mut y, false),
+        Err(ShapeError::Scratch)
+    );
+    assert!(k
+        .matvec_i8(&[0; 12], &[0; 12], &x, &mut scratch, &mut y, false)
+        .is_ok());
+}
