@@ -1,14 +1,118 @@
-//! Per-frame synthesis latency of a model, one thread, batch 1, after warm-up.
+//! Per-frame synthesis latency of a model, one thread, batch 1, after warm-up; and random
+//! models of the project's three reference sizes, so no checkpoint is needed to measure.
 
-use anyhow::Result;
+use crate::export::{build_blob, BlobMeta, Quant};
+use crate::flow_params::{FlowParams, RnnParams, StepParams};
+use anyhow::{anyhow, Result};
 use serde_json::json;
 use std::time::Instant;
 use stylegestures_runtime::rng::Pcg32;
 use stylegestures_runtime::{Model, Synthesizer};
+use stylegestures_weights::{CellType, PadMode, Prior};
+
+/// The reference shapes: 45 pose and 27 control features, 5 past poses, 20 future control
+/// frames, two LSTM layers per coupling network (the GENEA 2020 entry's layout).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Preset {
+    /// K 4, H 64 (the small_lstm fixture's size).
+    Small,
+    /// K 8, H 128.
+    Medium,
+    /// K 16, H 512: the GENEA 2020 entry (82 M parameters).
+    Genea,
+}
+
+impl Preset {
+    /// (flow steps, hidden units)
+    pub fn size(self) -> (usize, usize) {
+        match self {
+            Preset::Small => (4, 64),
+            Preset::Medium => (8, 128),
+            Preset::Genea => (16, 512),
+        }
+    }
+}
+
+/// A flow of the preset's shape with random weights (PyTorch's LSTM initialisation,
+/// uniform in +-1/sqrt(H); small random 1x1 maps and coupling outputs).
+pub fn random_flow(preset: Preset, seed: u64) -> FlowParams {
+    let (k, hidden) = preset.size();
+    let (pose_dim, control_dim, seqlen, lookahead) = (45, 27, 5, 20);
+    let mut rng = Pcg32::new(seed);
+    let mut uniform = |n: usize, bound: f32| -> Vec<f32> {
+        (0..n)
+            .map(|_| (rng.uniform() * 2.0 - 1.0) * bound)
+            .collect()
+    };
+    let z1 = pose_dim / 2;
+    let z2 = pose_dim - z1;
+    let cond = seqlen * pose_dim + (seqlen + 1 + lookahead) * control_dim;
+    let bound = 1.0 / (hidden as f32).sqrt();
+    let gates = 4 * hidden;
+    let steps = (0..k)
+        .map(|step| {
+            let layer = |input: usize, u: &mut dyn FnMut(usize, f32) -> Vec<f32>| RnnParams {
+                w_ih: u(gates * input, bound),
+                w_hh: u(gates * hidden, bound),
+                b_ih: u(gates, bound),
+                b_hh: u(gates, bound),
+            };
+            let layers = vec![layer(z1 + cond, &mut uniform), layer(hidden, &mut uniform)];
+            // A fixed, step-dependent permutation (reversal rotated by the step).
+            let perm = (0..pose_dim)
+                .map(|i| (pose_dim - 1 - i + step) % pose_dim)
+                .collect();
+            StepParams {
+                actnorm_bias: uniform(pose_dim, 0.1),
+                actnorm_logs: uniform(pose_dim, 0.1),
+                perm,
+                sign_s: (0..pose_dim)
+                    .map(|i| if i % 3 == 0 { -1.0 } else { 1.0 })
+                    .collect(),
+                log_s: uniform(pose_dim, 0.1),
+                l: uniform(pose_dim * pose_dim, 0.05),
+                u: uniform(pose_dim * pose_dim, 0.05),
+                layers,
+                out_w: uniform(2 * z2 * hidden, 0.01),
+                out_b: uniform(2 * z2, 0.01),
+            }
+        })
+        .collect();
+    FlowParams {
+        pose_dim,
+        control_dim,
+        seqlen,
+        lookahead,
+        hidden,
+        cell: CellType::Lstm,
+        prior: Prior::Normal,
+        steps,
+    }
+}
+
+/// The blob of [`random_flow`] at `quant` (16 kHz audio, identity scalers).
+pub fn random_blob(preset: Preset, quant: Quant) -> Result<Vec<u8>> {
+    let flow = random_flow(preset, 7);
+    let mut meta = BlobMeta::stylegestures_default(16000, PadMode::Constant, 45, 27);
+    let (k, h) = preset.size();
+    meta.notes = format!("random weights, bench preset {preset:?} (K {k}, H {h})");
+    build_blob(&flow, &meta, quant)
+}
+
+/// What a benchmark feeds the synthesizer per frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchInput {
+    /// One hop of PCM through the log-mel front end, then the flow (what `synth` does).
+    Pcm,
+    /// One standardised control frame straight into the flow.
+    Control,
+}
 
 /// Timing figures of one benchmark run.
 #[derive(Debug, Clone)]
 pub struct BenchResult {
+    pub kernels: &'static str,
+    pub input: BenchInput,
     pub frames: usize,
     pub per_frame_ms_median: f64,
     pub per_frame_ms_p10: f64,
@@ -23,6 +127,8 @@ impl BenchResult {
     pub fn to_json(&self, model: &Model<'_>) -> serde_json::Value {
         let d = &model.blob().dims;
         json!({
+            "kernels": self.kernels,
+            "input": match self.input { BenchInput::Pcm => "pcm", BenchInput::Control => "control" },
             "frames": self.frames,
             "per_frame_ms_median": self.per_frame_ms_median,
             "per_frame_ms_p10": self.per_frame_ms_p10,
@@ -30,6 +136,7 @@ impl BenchResult {
             "real_time_factor": self.real_time_factor,
             "arena_bytes": self.arena_bytes,
             "weights_bytes": self.weights_bytes,
+            "weights": crate::inspect::describe(model)["weights"],
             "flow_steps": d.flow_steps,
             "hidden": d.hidden,
             "threads": 1,
@@ -45,33 +152,61 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
-/// Times `frames` generated frames (after `warmup` more) on random standardised control.
-pub fn bench(model: &Model<'_>, frames: usize, warmup: usize) -> Result<BenchResult> {
+/// Times `frames` generated frames (after `warmup` more), each from random input: one hop
+/// of noise PCM, or one random standardised control frame.
+pub fn bench(
+    model: &Model<'_>,
+    input: BenchInput,
+    frames: usize,
+    warmup: usize,
+) -> Result<BenchResult> {
     let s = *model.sizes();
     let mut arena = vec![0f32; model.arena_len()];
-    let mut synth = Synthesizer::new(model, &mut arena, 1).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut synth = Synthesizer::new(model, &mut arena, 1).map_err(|e| anyhow!("{e}"))?;
     let mut rng = Pcg32::new(99);
     let mut spare = None;
     let mut control = vec![0f32; s.control];
+    let mut pcm = vec![0f32; model.mel_config().hop];
     let mut times = Vec::with_capacity(frames);
-    let mut sink = |_p: stylegestures_runtime::PoseFrame<'_>| {};
-    // Fill the window so that every timed push generates a frame.
-    let lead = s.seqlen + s.lookahead + warmup;
-    for i in 0..lead + frames {
-        control.iter_mut().for_each(|c| *c = rng.normal(&mut spare));
+    let generated = std::cell::Cell::new(0usize);
+    let mut sink = |p: stylegestures_runtime::PoseFrame<'_>| {
+        if p.generated {
+            generated.set(generated.get() + 1)
+        }
+    };
+    // Only pushes that generate a frame through the flow are timed, after `warmup` of them
+    // (before, the windows fill and, from PCM, the front end's centred STFT).
+    let mut pushes = 0usize;
+    while times.len() < frames {
+        let before = generated.get();
         let t0 = Instant::now();
-        synth
-            .push_control(&control, &mut sink)
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        match input {
+            BenchInput::Control => {
+                control.iter_mut().for_each(|c| *c = rng.normal(&mut spare));
+                synth.push_control(&control, &mut sink)
+            }
+            BenchInput::Pcm => {
+                pcm.iter_mut()
+                    .for_each(|v| *v = 0.1 * rng.normal(&mut spare));
+                synth.push_pcm(&pcm, &mut sink)
+            }
+        }
+        .map_err(|e| anyhow!("{e}"))?;
         let dt = t0.elapsed().as_secs_f64() * 1e3;
-        if i >= lead {
+        pushes += 1;
+        if generated.get() > before && generated.get() > warmup {
             times.push(dt);
+        }
+        if pushes > 10 * (s.seqlen + s.lookahead + warmup + frames) + 1000 {
+            anyhow::bail!("the synthesizer stopped producing frames");
         }
     }
     times.sort_by(|a, b| a.total_cmp(b));
     let median = percentile(&times, 0.5);
     let frame_ms = 1000.0 / model.blob().features.fps as f64;
     Ok(BenchResult {
+        kernels: model.kernels().name(),
+        input,
         frames,
         per_frame_ms_median: median,
         per_frame_ms_p10: percentile(&times, 0.1),

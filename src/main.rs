@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use stylegestures::export::Quant;
 use stylegestures::{bench, evaluate, fsutil, import_model, inspect, npyio, synthesis};
+use stylegestures_runtime::Kernels;
 
 #[derive(Parser)]
 #[command(
@@ -142,9 +143,27 @@ enum Command {
         json: bool,
     },
     /// Per-frame latency, real-time factor, arena and weight bytes of a model.
+    /// Per-frame synthesis time, one thread: of a model file, the bundled model, or a random
+    /// model of a reference size (--preset). Prints median and spread per kernel variant.
     Bench {
-        #[arg(long)]
+        /// Model file (default: the bundled model, unless --preset).
+        #[arg(long, conflicts_with = "preset")]
         model: Option<PathBuf>,
+        /// A random model of a reference size: small (K 4, H 64), medium (K 8, H 128), genea
+        /// (K 16, H 512, the GENEA 2020 entry).
+        #[arg(long, value_enum)]
+        preset: Option<bench::Preset>,
+        /// Weight precision of the --preset model.
+        #[arg(long, value_enum, default_value_t = Quant::Int8, requires = "preset")]
+        quant: Quant,
+        /// Kernel variant: the fastest this CPU has (default), one by name, or `all` (each
+        /// available variant in turn, in one run).
+        #[arg(long)]
+        kernels: Option<String>,
+        /// What each frame starts from: PCM through the log-mel front end (as `synth`), or
+        /// a control frame straight into the flow.
+        #[arg(long, value_enum, default_value_t = bench::BenchInput::Pcm)]
+        input: bench::BenchInput,
         #[arg(long, default_value_t = 200)]
         frames: usize,
         #[arg(long, default_value_t = 20)]
@@ -299,25 +318,48 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Bench {
             model,
+            preset,
+            quant,
+            kernels,
+            input,
             frames,
             warmup,
             json,
         } => {
-            let bytes = synthesis::load_model_bytes(model.as_deref())?;
-            let m = synthesis::model(&bytes)?;
-            let r = bench::bench(&m, frames, warmup)?;
+            let bytes = match preset {
+                Some(p) => bench::random_blob(p, quant)?,
+                None => synthesis::load_model_bytes(model.as_deref())?,
+            };
+            let mut m = synthesis::model(&bytes)?;
+            let variants: Vec<Kernels> = match kernels.as_deref() {
+                None => vec![m.kernels()],
+                Some("all") => Kernels::available().collect(),
+                Some(name) => vec![Kernels::by_name(name).with_context(|| {
+                    let names: Vec<_> = Kernels::available().map(|k| k.name()).collect();
+                    format!(
+                        "--kernels {name}: not available here (this CPU runs: {}, or all)",
+                        names.join(", ")
+                    )
+                })?],
+            };
+            let mut results = Vec::new();
+            for k in variants {
+                m.set_kernels(k);
+                let r = bench::bench(&m, input, frames, warmup)?;
+                if !json {
+                    println!("kernels {:<11} median {:.4} ms/frame (p10 {:.4}, p90 {:.4}), real-time factor {:.5}", r.kernels, r.per_frame_ms_median, r.per_frame_ms_p10, r.per_frame_ms_p90, r.real_time_factor);
+                }
+                results.push(r.to_json(&m));
+            }
             if json {
-                println!("{}", r.to_json(&m));
+                let out = if results.len() == 1 {
+                    results.remove(0)
+                } else {
+                    serde_json::Value::Array(results)
+                };
+                println!("{out}");
             } else {
-                println!("frames                 {}", r.frames);
-                println!("per-frame ms (median)  {:.4}", r.per_frame_ms_median);
-                println!(
-                    "per-frame ms (p10/p90) {:.4} / {:.4}",
-                    r.per_frame_ms_p10, r.per_frame_ms_p90
-                );
-                println!("real-time factor       {:.5}  (compute / audio time; < 1 is faster than real time)", r.real_time_factor);
-                println!("arena bytes            {}", r.arena_bytes);
-                println!("weight bytes           {}", r.weights_bytes);
+                println!("frames {frames} after {warmup} warm-up, input {input:?}, one thread; weight bytes {}, arena bytes {}", m.weight_bytes(), m.arena_len() * 4);
             }
         }
     }

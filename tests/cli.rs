@@ -257,7 +257,10 @@ fn inspect_and_bench_report_the_model() {
         .unwrap()
         .default_temperature();
     assert!(
-        text.contains(&format!("default_temperature      {temperature}\n")),
+        text.contains(&format!(
+            "default_temperature      {}\n",
+            serde_json::json!(temperature)
+        )),
         "inspect shows the blob's default temperature: {text}"
     );
     let json = run_ok(exe().args(["bench", "--frames", "20", "--warmup", "2", "--json"]));

@@ -275,9 +275,11 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
     );
     let device: Vec<f32> = poses.into_iter().flat_map(|(_, _, v)| v).collect();
 
-    // (d) Against the host on the same blob: bitwise, as both are IEEE f32 with libm's
-    // software functions and the same operation order.
-    let host = synth_control(&m, &control, Some(&z), 0, 1.0).unwrap();
+    // (d) Against the host on the same blob with the same (scalar) kernels: bitwise, as both
+    // are IEEE f32 with libm's software functions and the same operation order.
+    let mut scalar_model = m.clone();
+    scalar_model.set_kernels(stylegestures_runtime::Kernels::SCALAR);
+    let host = synth_control(&scalar_model, &control, Some(&z), 0, 1.0).unwrap();
     assert_eq!(host.standardised.len(), device.len());
     let differing = device
         .iter()
@@ -290,6 +292,17 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
         device.len()
     );
     assert!(vs_host <= 1e-6, "device vs host max abs diff {vs_host}");
+    // The host's own fastest kernels sum in another order: within f32 rounding of the same.
+    let fastest = synth_control(&m, &control, Some(&z), 0, 1.0).unwrap();
+    let vs_fastest = max_abs_diff(&device, &fastest.standardised);
+    eprintln!(
+        "cortex-m-test: device vs host {} kernels: max abs diff {vs_fastest:.3e}",
+        m.kernels().name()
+    );
+    assert!(
+        vs_fastest <= 1e-4,
+        "device vs host fastest kernels {vs_fastest}"
+    );
 
     // Against the PyTorch reference (the generated frames).
     let reference = sampled_item(&fx, 0);

@@ -54,10 +54,16 @@ impl core::fmt::Display for ShapeError {
 
 /// `y[r] (+)= sum_c W[r, c] x[c]`. The caller checked `w.len() == y.len() * x.len() * size`.
 pub(crate) type FloatKernel = fn(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool);
-/// `y[r] (+)= scale[r] * x_scale * sum_c W[r, c] xq[c]`. The caller checked the lengths
-/// (`values`: rows x cols, `scales`: 4 x rows, `xq`: cols).
-pub(crate) type IntKernel =
-    fn(values: &[u8], scales: &[u8], xq: &[i16], x_scale: f32, y: &mut [f32], accumulate: bool);
+/// `y[r] (+)= scale[r] * sum_c W[r, c] x[c]` with `x` quantised into `scratch`. The caller
+/// checked the lengths (`values`: rows x cols, `scales`: 4 x rows, `scratch`: cols).
+pub(crate) type IntKernel = fn(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    scratch: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+);
 
 /// One variant: a name and a kernel per weight type.
 #[derive(Clone, Copy)]
@@ -164,10 +170,7 @@ impl Kernels {
             return Err(ShapeError::Scales);
         }
         let xq = scratch.get_mut(..x.len()).ok_or(ShapeError::Scratch)?;
-        match quantize_activations(x, xq) {
-            Some(x_scale) => (self.i8)(values, scales, xq, x_scale, y, accumulate),
-            None => y.iter_mut().for_each(|v| *v = f32::NAN),
-        }
+        (self.i8)(values, scales, x, xq, y, accumulate);
         Ok(())
     }
 }
@@ -180,31 +183,45 @@ fn check_weights(w: &[u8], size: usize, cols: usize, rows: usize) -> Result<(), 
 }
 
 /// Quantises `x` symmetrically to integers in `-ACTIVATION_MAX..=ACTIVATION_MAX` (round to
-/// nearest) and returns the scale (`x ~ scale * xq`), `None` if `x` is not finite. The error
-/// per element is at most `max|x| / (2 * 4095)`, 1.2e-4 of the largest activation.
+/// nearest, ties to even) and returns the scale (`x ~ scale * xq`), `None` if `x` is not
+/// finite. The error per element is at most `max|x| / (2 * 4095)`, 1.2e-4 of the largest
+/// activation. Written to vectorise: the variants inline it under their target features.
+#[inline(always)]
 pub fn quantize_activations(x: &[f32], xq: &mut [i16]) -> Option<f32> {
-    let mut max = 0f32;
-    for &v in x {
-        let a = v.abs();
-        if !a.is_finite() {
-            return None;
+    const L: usize = 16;
+    let (mut max, mut special) = ([0f32; L], [0u32; L]);
+    let chunks = x.chunks_exact(L);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for l in 0..L {
+            max[l] = max[l].max(c[l].abs());
+            // exponent all ones: infinity or NaN
+            special[l] |= ((c[l].to_bits() & 0x7F80_0000) == 0x7F80_0000) as u32;
         }
-        max = max.max(a);
     }
-    if max == 0.0 {
+    let mut m = max.iter().fold(0f32, |a, &b| a.max(b));
+    let mut bad = special.iter().fold(0, |a, &b| a | b);
+    for &v in tail {
+        m = m.max(v.abs());
+        bad |= ((v.to_bits() & 0x7F80_0000) == 0x7F80_0000) as u32;
+    }
+    if bad != 0 {
+        return None;
+    }
+    if m == 0.0 {
         xq.iter_mut().for_each(|q| *q = 0);
         return Some(0.0);
     }
-    let scale = max / ACTIVATION_MAX as f32;
-    let inv = ACTIVATION_MAX as f32 / max;
+    let top = ACTIVATION_MAX as f32;
+    let inv = top / m;
+    // Adding and removing 1.5 * 2^23 rounds to the nearest integer, ties to even, for
+    // |t| < 2^22 (here |t| <= 4095).
+    const ROUND: f32 = 12_582_912.0;
     for (q, &v) in xq.iter_mut().zip(x) {
-        let t = v * inv;
-        // Round half away from zero; `as` truncates, and saturates (never past the range,
-        // since |t| <= 4095 up to rounding).
-        let r = if t >= 0.0 { t + 0.5 } else { t - 0.5 } as i32;
-        *q = r.clamp(-(ACTIVATION_MAX as i32), ACTIVATION_MAX as i32) as i16;
+        let t = (v * inv).clamp(-top, top);
+        *q = ((t + ROUND) - ROUND) as i16;
     }
-    Some(scale)
+    Some(m / top)
 }
 
 /// Stores `d` into `y`, or adds it when accumulating.
@@ -243,19 +260,25 @@ pub(crate) fn float_rows(
     }
 }
 
-/// Row loop of an int8 kernel: `dot(row block, xq block)` is the exact i32 sum of a block of
-/// at most [`INT_BLOCK`] columns. Every variant moves each block's sum to f32 in the same
-/// order, so int8 results are bit-identical across variants.
+/// Row loop of an int8 kernel: quantises `x` into `xq`, then `dot(row block, xq block)` is
+/// the exact i32 sum of a block of at most [`INT_BLOCK`] columns. Every variant quantises
+/// alike and moves each block's sum to f32 in the same order, so int8 results are
+/// bit-identical across variants. A non-finite `x` gives NaN rows.
 #[inline(always)]
 pub(crate) fn int_rows(
     values: &[u8],
     scales: &[u8],
-    xq: &[i16],
-    x_scale: f32,
+    x: &[f32],
+    xq: &mut [i16],
     y: &mut [f32],
     accumulate: bool,
     dot: impl Fn(&[u8], &[i16]) -> i32,
 ) {
+    let Some(x_scale) = quantize_activations(x, xq) else {
+        y.iter_mut().for_each(|v| *v = f32::NAN);
+        return;
+    };
+    let xq = &xq[..];
     let cols = xq.len();
     if cols == 0 {
         y.iter_mut().for_each(|v| store(v, 0.0, accumulate));

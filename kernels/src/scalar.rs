@@ -83,10 +83,10 @@ pub(crate) fn matvec_f16(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
 pub(crate) fn matvec_i8(
     values: &[u8],
     scales: &[u8],
-    xq: &[i16],
-    x_scale: f32,
+    x: &[f32],
+    xq: &mut [i16],
     y: &mut [f32],
     accumulate: bool,
 ) {
-    int_rows(values, scales, xq, x_scale, y, accumulate, dot_i8)
+    int_rows(values, scales, x, xq, y, accumulate, dot_i8)
 }

@@ -1,9 +1,10 @@
 //! One reverse flow step: affine coupling undone with the step's RNN, then the folded
 //! inverse of the 1x1 map and ActNorm.
 
-use crate::kernels::{add_vector, matvec};
+use crate::linear::{add_vector, Linear};
 use crate::math::sigmoid;
 use crate::rnn::{gru_step, lstm_step};
+use crate::Result;
 use stylegestures_weights::{CellType, ModelSizes, Step};
 
 /// Scratch the step needs, borrowed from the synthesizer's arena.
@@ -13,10 +14,16 @@ pub struct StepScratch<'s> {
     pub gates: &'s mut [f32],
     pub coupling: &'s mut [f32],
     pub tmp: &'s mut [f32],
+    pub linear: Linear<'s>,
 }
 
 /// Runs the step's RNN one frame on `[z1, cond]`, advancing `state` (this step's layers).
-fn coupling_net(step: &Step<'_>, s: &ModelSizes, state: &mut [f32], sc: &mut StepScratch<'_>) {
+fn coupling_net(
+    step: &Step<'_>,
+    s: &ModelSizes,
+    state: &mut [f32],
+    sc: &mut StepScratch<'_>,
+) -> Result<()> {
     let hidden = s.hidden;
     let per_layer = match s.cell {
         CellType::Lstm => 2 * hidden,
@@ -31,16 +38,19 @@ fn coupling_net(step: &Step<'_>, s: &ModelSizes, state: &mut [f32], sc: &mut Ste
         };
         let (h, rest) = here.split_at_mut(hidden);
         match s.cell {
-            CellType::Lstm => lstm_step(layer, x, h, &mut rest[..hidden], sc.gates),
+            CellType::Lstm => {
+                lstm_step(&mut sc.linear, layer, x, h, &mut rest[..hidden], sc.gates)?
+            }
             CellType::Gru => {
                 let (gi, gh) = sc.gates.split_at_mut(s.gate_rows);
-                gru_step(layer, x, h, gi, gh)
+                gru_step(&mut sc.linear, layer, x, h, gi, gh)?
             }
         }
     }
     let top = &state[(s.layers - 1) * per_layer..][..hidden];
-    matvec(&step.out_w, top, sc.coupling, false);
+    sc.linear.matvec(&step.out_w, top, sc.coupling, false)?;
     add_vector(&step.out_b, sc.coupling);
+    Ok(())
 }
 
 /// `z <- step^-1(z)` given the conditioning already in `sc.input[z1..]`.
@@ -50,15 +60,16 @@ pub fn reverse_step(
     z: &mut [f32],
     state: &mut [f32],
     sc: &mut StepScratch<'_>,
-) {
+) -> Result<()> {
     sc.input[..s.z1].copy_from_slice(&z[..s.z1]);
-    coupling_net(step, s, state, sc);
+    coupling_net(step, s, state, sc)?;
     // "cross" split: even outputs shift, odd outputs scale.
     for (zc, hc) in z[s.z1..].iter_mut().zip(sc.coupling.chunks_exact(2)) {
         let scale = sigmoid(hc[1] + 2.0) + 1e-6;
         *zc = *zc / scale - hc[0];
     }
-    matvec(&step.inverse, z, sc.tmp, false);
+    sc.linear.matvec(&step.inverse, z, sc.tmp, false)?;
     add_vector(&step.inverse_bias, sc.tmp);
     z.copy_from_slice(sc.tmp);
+    Ok(())
 }

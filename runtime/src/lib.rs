@@ -7,7 +7,7 @@
 mod error;
 mod flow;
 pub mod frontend;
-mod kernels;
+mod linear;
 mod math;
 mod model;
 pub mod rng;
@@ -16,5 +16,6 @@ mod synth;
 
 pub use error::{Error, Result};
 pub use model::Model;
+pub use stylegestures_kernels::Kernels;
 pub use stylegestures_weights as weights;
 pub use synth::{PoseFrame, Synthesizer};

@@ -2,6 +2,7 @@
 
 use crate::frontend::{MelConfig, MelFrontend};
 use crate::{Error, Result};
+use stylegestures_kernels::Kernels;
 use stylegestures_weights::{Blob, CellType, ModelSizes, Prior};
 
 /// A validated, zero-copy view of a weight blob.
@@ -11,6 +12,7 @@ pub struct Model<'a> {
     sizes: ModelSizes,
     mel: MelConfig,
     layout: ArenaLayout,
+    kernels: Kernels,
 }
 
 /// Lengths (in f32 values) of the synthesizer's arena regions.
@@ -28,6 +30,8 @@ pub(crate) struct ArenaLayout {
     pub vectors: usize,
     /// One standardised control frame made from audio: C.
     pub control: usize,
+    /// The int8 kernels' quantised activations (i16, two per f32): the widest matrix input.
+    pub activations: usize,
     pub frontend: usize,
     pub total: usize,
 }
@@ -54,10 +58,19 @@ impl ArenaLayout {
         let coupling = mul(2, s.z2)?;
         let vectors = mul(4, s.pose)?;
         let control = s.control;
+        let widest = s.rnn_in.max(s.hidden).max(s.pose);
+        let activations = add(widest, 1)? / 2;
         let frontend = MelFrontend::arena_len(mel)?;
         let mut total = 0;
         for n in [
-            rnn_state, input, gates, coupling, vectors, control, frontend,
+            rnn_state,
+            input,
+            gates,
+            coupling,
+            vectors,
+            control,
+            activations,
+            frontend,
         ] {
             total = add(total, n)?;
         }
@@ -68,6 +81,7 @@ impl ArenaLayout {
             coupling,
             vectors,
             control,
+            activations,
             frontend,
             total,
         })
@@ -75,7 +89,8 @@ impl ArenaLayout {
 }
 
 impl<'a> Model<'a> {
-    /// Parses and validates a blob; the model borrows `bytes`.
+    /// Parses and validates a blob; the model borrows `bytes`. It runs on the fastest kernel
+    /// variant this CPU has ([`Kernels::best`]; detected once, here, with `std`).
     pub fn from_bytes(bytes: &'a [u8]) -> Result<Self> {
         let (blob, sizes) = Blob::from_bytes_with_sizes(bytes)?;
         let mel = MelConfig::from_features(&blob.features);
@@ -85,12 +100,23 @@ impl<'a> Model<'a> {
             sizes,
             mel,
             layout,
+            kernels: Kernels::best(),
         })
     }
 
     /// f32 values of arena a [`crate::Synthesizer`] needs.
     pub fn arena_len(&self) -> usize {
         self.layout.total
+    }
+
+    /// The kernel variant synthesis uses.
+    pub fn kernels(&self) -> Kernels {
+        self.kernels
+    }
+
+    /// Runs on `kernels` instead (for comparisons: [`Kernels::available`] lists them).
+    pub fn set_kernels(&mut self, kernels: Kernels) {
+        self.kernels = kernels;
     }
 
     pub fn blob(&self) -> &Blob<'a> {

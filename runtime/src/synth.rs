@@ -2,7 +2,7 @@
 
 use crate::flow::{reverse_step, StepScratch};
 use crate::frontend::MelFrontend;
-use crate::kernels::vector_at;
+use crate::linear::{vector_at, Linear};
 use crate::rng::{sample_latent, Pcg32};
 use crate::{Error, Model, Result};
 use stylegestures_weights::ModelSizes;
@@ -34,6 +34,8 @@ struct Core<'m, 'a> {
     pose: &'a mut [f32],
     features: &'a mut [f32],
     control: &'a mut [f32],
+    /// The int8 kernels' activation scratch.
+    activations: &'a mut [i16],
     rng: Pcg32,
     seed: u64,
     temperature: f32,
@@ -110,7 +112,7 @@ impl<'m, 'a> Core<'m, 'a> {
                     self.z,
                 ),
             }
-            self.reverse_flow();
+            self.reverse_flow()?;
             self.pose.copy_from_slice(self.z);
             // The new pose enters the autoregressive window.
             let past = &mut self.input[s.z1..s.z1 + s.seqlen * s.pose];
@@ -134,7 +136,7 @@ impl<'m, 'a> Core<'m, 'a> {
         Ok(())
     }
 
-    fn reverse_flow(&mut self) {
+    fn reverse_flow(&mut self) -> Result<()> {
         let s = self.sizes;
         let per_step = self.rnn_state.len() / s.steps;
         let mut scratch = StepScratch {
@@ -142,11 +144,16 @@ impl<'m, 'a> Core<'m, 'a> {
             gates: self.gates,
             coupling: self.coupling,
             tmp: self.tmp,
+            linear: Linear {
+                kernels: self.model.kernels(),
+                scratch: self.activations,
+            },
         };
         for (k, step) in self.model.blob().steps.iter().enumerate().rev() {
             let state = &mut self.rnn_state[k * per_step..(k + 1) * per_step];
-            reverse_step(step, &s, self.z, state, &mut scratch);
+            reverse_step(step, &s, self.z, state, &mut scratch)?;
         }
+        Ok(())
     }
 }
 
@@ -180,6 +187,9 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
         let coupling = take(&mut rest, lay.coupling);
         let vectors = take(&mut rest, lay.vectors);
         let control = take(&mut rest, lay.control);
+        // f32 to i16 always fits (alignment 4 >= 2, size 4 = 2 x 2); still no panic path.
+        let activations = bytemuck::try_cast_slice_mut(take(&mut rest, lay.activations))
+            .map_err(|_| Error::BadConfig("arena cannot hold the activation scratch"))?;
         let fe = take(&mut rest, lay.frontend);
         let (z, vectors) = vectors.split_at_mut(sizes.pose);
         let (tmp, vectors) = vectors.split_at_mut(sizes.pose);
@@ -197,6 +207,7 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
             pose,
             features,
             control,
+            activations,
             rng: Pcg32::new(seed),
             seed,
             temperature: model.default_temperature(),

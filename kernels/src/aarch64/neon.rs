@@ -8,30 +8,54 @@ use core::arch::aarch64::*;
 
 pub(super) fn matvec_f32(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
     // SAFETY: only reachable through `super::neon()`, which checked that the CPU has NEON.
-    float_rows(w, 4, x, y, accumulate, |r, x| unsafe { dot_f32(r, x) })
+    unsafe { matvec_f32_rows(w, x, y, accumulate) }
+}
+
+/// The row loop compiled with the variant's features, so that each row's dot inlines.
+#[target_feature(enable = "neon")]
+fn matvec_f32_rows(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
+    float_rows(w, 4, x, y, accumulate, |r, x| dot_f32(r, x))
 }
 
 pub(super) fn matvec_f16(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
     // SAFETY: as in `matvec_f32`, the CPU has NEON.
-    float_rows(w, 2, x, y, accumulate, |r, x| unsafe { dot_f16(r, x) })
+    unsafe { matvec_f16_rows(w, x, y, accumulate) }
+}
+
+/// The row loop compiled with the variant's features, so that each row's dot inlines.
+#[target_feature(enable = "neon")]
+fn matvec_f16_rows(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
+    float_rows(w, 2, x, y, accumulate, |r, x| dot_f16(r, x))
 }
 
 pub(super) fn matvec_i8(
     values: &[u8],
     scales: &[u8],
-    xq: &[i16],
-    x_scale: f32,
+    x: &[f32],
+    xq: &mut [i16],
     y: &mut [f32],
     accumulate: bool,
 ) {
     // SAFETY: as in `matvec_f32`, the CPU has NEON.
-    int_rows(values, scales, xq, x_scale, y, accumulate, |r, x| unsafe {
-        dot_i8(r, x)
-    })
+    unsafe { matvec_i8_rows(values, scales, x, xq, y, accumulate) }
+}
+
+/// The row loop compiled with the variant's features, so that each row's dot inlines.
+#[target_feature(enable = "neon")]
+fn matvec_i8_rows(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    int_rows(values, scales, x, xq, y, accumulate, |r, x| dot_i8(r, x))
 }
 
 /// `row` holds `x.len()` little-endian f32 (checked by the caller's chunking).
 #[target_feature(enable = "neon")]
+#[inline]
 fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
     let n = x.len().min(row.len() / 4);
     let (rp, xp) = (row.as_ptr(), x.as_ptr());
@@ -58,6 +82,7 @@ fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
 
 /// Four halves (as u32 lanes) to f32, exactly as `scalar::f16_to_f32`.
 #[target_feature(enable = "neon")]
+#[inline]
 fn halves_to_f32(h: uint32x4_t) -> float32x4_t {
     let magnitude = vshlq_n_u32::<13>(vandq_u32(h, vdupq_n_u32(0x7FFF)));
     let scaled = vmulq_f32(
@@ -70,6 +95,7 @@ fn halves_to_f32(h: uint32x4_t) -> float32x4_t {
 
 /// `row` holds `x.len()` little-endian f16.
 #[target_feature(enable = "neon")]
+#[inline]
 fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
     let n = x.len().min(row.len() / 2);
     let (rp, xp) = (row.as_ptr(), x.as_ptr());
@@ -100,6 +126,7 @@ fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
 
 /// Exact i32 sum of `row[c] * xq[c]` (one block).
 #[target_feature(enable = "neon")]
+#[inline]
 fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
     let n = xq.len().min(row.len());
     let (rp, xp) = (row.as_ptr(), xq.as_ptr());

@@ -7,29 +7,53 @@ use core::arch::x86_64::*;
 pub(super) fn matvec_f32(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
     // SAFETY: this function is only reachable through `super::avx2()`, which checked that the
     // CPU has AVX2, FMA and F16C.
-    float_rows(w, 4, x, y, accumulate, |r, x| unsafe { dot_f32(r, x) })
+    unsafe { matvec_f32_rows(w, x, y, accumulate) }
+}
+
+/// The row loop compiled with the variant's features, so that each row's dot inlines.
+#[target_feature(enable = "avx2,fma")]
+fn matvec_f32_rows(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
+    float_rows(w, 4, x, y, accumulate, |r, x| dot_f32(r, x))
 }
 
 pub(super) fn matvec_f16(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
     // SAFETY: as in `matvec_f32`, the CPU has AVX2, FMA and F16C.
-    float_rows(w, 2, x, y, accumulate, |r, x| unsafe { dot_f16(r, x) })
+    unsafe { matvec_f16_rows(w, x, y, accumulate) }
+}
+
+/// The row loop compiled with the variant's features, so that each row's dot inlines.
+#[target_feature(enable = "avx2,fma,f16c")]
+fn matvec_f16_rows(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
+    float_rows(w, 2, x, y, accumulate, |r, x| dot_f16(r, x))
 }
 
 pub(super) fn matvec_i8(
     values: &[u8],
     scales: &[u8],
-    xq: &[i16],
-    x_scale: f32,
+    x: &[f32],
+    xq: &mut [i16],
     y: &mut [f32],
     accumulate: bool,
 ) {
     // SAFETY: as in `matvec_f32`, the CPU has AVX2.
-    int_rows(values, scales, xq, x_scale, y, accumulate, |r, x| unsafe {
-        dot_i8(r, x)
-    })
+    unsafe { matvec_i8_rows(values, scales, x, xq, y, accumulate) }
+}
+
+/// The row loop compiled with the variant's features, so that each row's dot inlines.
+#[target_feature(enable = "avx2")]
+fn matvec_i8_rows(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    int_rows(values, scales, x, xq, y, accumulate, |r, x| dot_i8(r, x))
 }
 
 #[target_feature(enable = "avx2")]
+#[inline]
 fn hsum_ps(v: __m256) -> f32 {
     let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
     let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
@@ -38,6 +62,7 @@ fn hsum_ps(v: __m256) -> f32 {
 }
 
 #[target_feature(enable = "avx2")]
+#[inline]
 fn hsum_epi32(v: __m256i) -> i32 {
     let s = _mm_add_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
     let s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0b01_00_11_10));
@@ -47,6 +72,7 @@ fn hsum_epi32(v: __m256i) -> i32 {
 
 /// `row` holds `x.len()` little-endian f32 (checked by the caller's chunking).
 #[target_feature(enable = "avx2,fma")]
+#[inline]
 fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
     let n = x.len().min(row.len() / 4);
     let (rp, xp) = (row.as_ptr(), x.as_ptr());
@@ -84,6 +110,7 @@ fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
 
 /// `row` holds `x.len()` little-endian f16.
 #[target_feature(enable = "avx2,fma,f16c")]
+#[inline]
 fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
     let n = x.len().min(row.len() / 2);
     let (rp, xp) = (row.as_ptr(), x.as_ptr());
@@ -121,6 +148,7 @@ fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
 
 /// Exact i32 sum of `row[c] * xq[c]` (one block): weights widened to i16, `vpmaddwd`.
 #[target_feature(enable = "avx2")]
+#[inline]
 fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
     let n = xq.len().min(row.len());
     let (rp, xp) = (row.as_ptr(), xq.as_ptr());

@@ -8,45 +8,82 @@ use core::arch::x86_64::*;
 pub(super) fn matvec_f32(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
     // SAFETY: only reachable through `super::avx512()` / `avx512vnni()`, which checked that
     // the CPU has AVX-512 F and BW.
-    float_rows(w, 4, x, y, accumulate, |r, x| unsafe { dot_f32(r, x) })
+    unsafe { matvec_f32_rows(w, x, y, accumulate) }
+}
+
+/// The row loop compiled with the variant's features, so that each row's dot inlines.
+#[target_feature(enable = "avx512f")]
+fn matvec_f32_rows(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
+    float_rows(w, 4, x, y, accumulate, |r, x| dot_f32(r, x))
 }
 
 pub(super) fn matvec_f16(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
     // SAFETY: as in `matvec_f32`, the CPU has AVX-512 F.
-    float_rows(w, 2, x, y, accumulate, |r, x| unsafe { dot_f16(r, x) })
+    unsafe { matvec_f16_rows(w, x, y, accumulate) }
+}
+
+/// The row loop compiled with the variant's features, so that each row's dot inlines.
+#[target_feature(enable = "avx512f")]
+fn matvec_f16_rows(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
+    float_rows(w, 2, x, y, accumulate, |r, x| dot_f16(r, x))
 }
 
 pub(super) fn matvec_i8(
     values: &[u8],
     scales: &[u8],
-    xq: &[i16],
-    x_scale: f32,
+    x: &[f32],
+    xq: &mut [i16],
     y: &mut [f32],
     accumulate: bool,
 ) {
     // SAFETY: as in `matvec_f32`, the CPU has AVX-512 F and BW.
-    int_rows(values, scales, xq, x_scale, y, accumulate, |r, x| unsafe {
-        dot_i8(r, x)
-    })
+    unsafe { matvec_i8_rows(values, scales, x, xq, y, accumulate) }
+}
+
+/// The row loop compiled with the variant's features, so that each row's dot inlines.
+#[target_feature(enable = "avx512f,avx512bw")]
+fn matvec_i8_rows(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    int_rows(values, scales, x, xq, y, accumulate, |r, x| dot_i8(r, x))
 }
 
 pub(super) fn matvec_i8_vnni(
     values: &[u8],
     scales: &[u8],
-    xq: &[i16],
-    x_scale: f32,
+    x: &[f32],
+    xq: &mut [i16],
     y: &mut [f32],
     accumulate: bool,
 ) {
     // SAFETY: only reachable through `super::avx512vnni()`, which checked AVX-512 F, BW and
     // VNNI.
-    int_rows(values, scales, xq, x_scale, y, accumulate, |r, x| unsafe {
+    unsafe { matvec_i8_vnni_rows(values, scales, x, xq, y, accumulate) }
+}
+
+/// The row loop compiled with the variant's features, so that each row's dot inlines.
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+fn matvec_i8_vnni_rows(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    int_rows(values, scales, x, xq, y, accumulate, |r, x| {
         dot_i8_vnni(r, x)
     })
 }
 
 /// `row` holds `x.len()` little-endian f32 (checked by the caller's chunking).
 #[target_feature(enable = "avx512f")]
+#[inline]
 fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
     let n = x.len().min(row.len() / 4);
     let (rp, xp) = (row.as_ptr(), x.as_ptr());
@@ -84,6 +121,7 @@ fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
 
 /// `row` holds `x.len()` little-endian f16.
 #[target_feature(enable = "avx512f")]
+#[inline]
 fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
     let n = x.len().min(row.len() / 2);
     let (rp, xp) = (row.as_ptr(), x.as_ptr());
@@ -121,6 +159,7 @@ fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
 
 /// Exact i32 sum of `row[c] * xq[c]` (one block): 32 weights widened to i16 per load.
 #[target_feature(enable = "avx512f,avx512bw")]
+#[inline]
 fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
     let n = xq.len().min(row.len());
     let (rp, xp) = (row.as_ptr(), xq.as_ptr());
@@ -147,6 +186,7 @@ fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
 
 /// As `dot_i8`, multiplying and accumulating with VNNI's `vpdpwssd`.
 #[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+#[inline]
 fn dot_i8_vnni(row: &[u8], xq: &[i16]) -> i32 {
     let n = xq.len().min(row.len());
     let (rp, xp) = (row.as_ptr(), xq.as_ptr());
