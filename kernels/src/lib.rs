@@ -20,6 +20,7 @@ extern crate std;
 
 #[cfg(target_arch = "aarch64")]
 mod aarch64;
+pub mod activation;
 pub mod scalar;
 #[cfg(target_arch = "x86_64")]
 mod x86_64;
@@ -40,6 +41,8 @@ pub enum ShapeError {
     Scales,
     /// Int8: the activation scratch is shorter than `x`.
     Scratch,
+    /// A recurrent cell's gates are not 4H (LSTM) or 3H (GRU) for a state of H.
+    Gates,
 }
 
 impl core::fmt::Display for ShapeError {
@@ -48,6 +51,7 @@ impl core::fmt::Display for ShapeError {
             ShapeError::Weights => "weight bytes do not match rows x cols",
             ShapeError::Scales => "int8 weights need one f32 scale per row",
             ShapeError::Scratch => "activation scratch is shorter than the input",
+            ShapeError::Gates => "gate pre-activations do not match the cell state",
         })
     }
 }
@@ -64,14 +68,20 @@ pub(crate) type IntKernel = fn(
     y: &mut [f32],
     accumulate: bool,
 );
+/// One LSTM cell update from its gate pre-activations (lengths checked by the caller).
+pub(crate) type LstmKernel = fn(gates: &[f32], c: &mut [f32], h: &mut [f32]);
+/// One GRU cell update (lengths checked by the caller).
+pub(crate) type GruKernel = fn(gi: &[f32], gh: &[f32], h: &mut [f32]);
 
-/// One variant: a name and a kernel per weight type.
+/// One variant: a name, a matrix-vector kernel per weight type, and the recurrent cells.
 #[derive(Clone, Copy)]
 pub struct Kernels {
     name: &'static str,
     f32: FloatKernel,
     f16: FloatKernel,
     i8: IntKernel,
+    lstm: LstmKernel,
+    gru: GruKernel,
 }
 
 impl core::fmt::Debug for Kernels {
@@ -93,6 +103,8 @@ impl Kernels {
         f32: scalar::matvec_f32,
         f16: scalar::matvec_f16,
         i8: scalar::matvec_i8,
+        lstm: scalar::lstm_cell,
+        gru: scalar::gru_cell,
     };
 
     /// The fastest variant this CPU runs: by run-time detection with `std`, else by the
@@ -171,6 +183,29 @@ impl Kernels {
         }
         let xq = scratch.get_mut(..x.len()).ok_or(ShapeError::Scratch)?;
         (self.i8)(values, scales, x, xq, y, accumulate);
+        Ok(())
+    }
+}
+
+impl Kernels {
+    /// LSTM step from the gate pre-activations `gates` (i, f, g, o; 4H) for the state `c`,
+    /// `h` (H each): `c' = s(f) c + s(i) tanh(g)`, `h' = s(o) tanh(c')`.
+    pub fn lstm_cell(&self, gates: &[f32], c: &mut [f32], h: &mut [f32]) -> Result<(), ShapeError> {
+        if c.len() != h.len() || Some(gates.len()) != h.len().checked_mul(4) {
+            return Err(ShapeError::Gates);
+        }
+        (self.lstm)(gates, c, h);
+        Ok(())
+    }
+
+    /// GRU step from the input and hidden gate parts `gi`, `gh` (r, z, n; 3H each):
+    /// `n = tanh(gi_n + s(gi_r + gh_r) gh_n)`, `h' = (1 - z) n + z h`.
+    pub fn gru_cell(&self, gi: &[f32], gh: &[f32], h: &mut [f32]) -> Result<(), ShapeError> {
+        let three = h.len().checked_mul(3);
+        if Some(gi.len()) != three || Some(gh.len()) != three {
+            return Err(ShapeError::Gates);
+        }
+        (self.gru)(gi, gh, h);
         Ok(())
     }
 }

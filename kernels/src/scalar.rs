@@ -1,6 +1,7 @@
 //! The portable reference variant: plain Rust, no `unsafe`. Fixed-width chunks with
 //! independent accumulators let the compiler vectorise it for whatever the build targets.
 
+use crate::activation::{gru_cell_with, lstm_cell_with};
 use crate::{float_rows, int_rows, le_f32};
 
 const LANES: usize = 8;
@@ -89,4 +90,30 @@ pub(crate) fn matvec_i8(
     accumulate: bool,
 ) {
     int_rows(values, scales, x, xq, y, accumulate, dot_i8)
+}
+
+/// The reference nonlinearities: libm's, or with `fast-math` the vectorising approximations
+/// of [`crate::activation`] (what the SIMD variants use).
+#[cfg(not(feature = "fast-math"))]
+mod nonlinear {
+    #[inline(always)]
+    pub fn sigmoid(x: f32) -> f32 {
+        1.0 / (1.0 + libm::expf(-x))
+    }
+    #[inline(always)]
+    pub fn tanh(x: f32) -> f32 {
+        libm::tanhf(x)
+    }
+}
+#[cfg(feature = "fast-math")]
+mod nonlinear {
+    pub use crate::activation::{sigmoid, tanh};
+}
+
+pub(crate) fn lstm_cell(gates: &[f32], c: &mut [f32], h: &mut [f32]) {
+    lstm_cell_with(gates, c, h, nonlinear::sigmoid, nonlinear::tanh)
+}
+
+pub(crate) fn gru_cell(gi: &[f32], gh: &[f32], h: &mut [f32]) {
+    gru_cell_with(gi, gh, h, nonlinear::sigmoid, nonlinear::tanh)
 }

@@ -333,3 +333,124 @@ fn wrong_shapes_are_errors() {
         .matvec_i8(&[0; 12], &[0; 12], &x, &mut scratch, &mut y, false)
         .is_ok());
 }
+
+/// Largest |approximation - libm| over a grid of `n` points in [lo, hi].
+fn max_error(
+    lo: f32,
+    hi: f32,
+    n: usize,
+    f: impl Fn(f32) -> f32,
+    reference: impl Fn(f32) -> f32,
+    relative: bool,
+) -> f64 {
+    let mut worst = 0f64;
+    for i in 0..=n {
+        let x = lo + (hi - lo) * (i as f32 / n as f32);
+        let (a, b) = (f(x) as f64, reference(x) as f64);
+        let e = if relative {
+            ((a - b) / b).abs()
+        } else {
+            (a - b).abs()
+        };
+        worst = worst.max(e);
+    }
+    worst
+}
+
+#[test]
+fn approximate_nonlinearities_are_within_their_stated_error() {
+    use stylegestures_kernels::activation::{exp, sigmoid, tanh};
+    let n = 2_400_000;
+    let e_sig = max_error(
+        -30.0,
+        30.0,
+        n,
+        sigmoid,
+        |x| 1.0 / (1.0 + libm::expf(-x)),
+        false,
+    );
+    let e_tanh = max_error(-30.0, 30.0, n, tanh, libm::tanhf, false);
+    let e_exp = max_error(-87.0, 88.0, n, exp, libm::expf, true);
+    eprintln!(
+        "max error: sigmoid {e_sig:.3e} abs, tanh {e_tanh:.3e} abs, exp {e_exp:.3e} relative"
+    );
+    // The bounds documented in kernels/src/activation.rs.
+    assert!(e_sig <= 2.4e-7, "sigmoid {e_sig}");
+    assert!(e_tanh <= 2.4e-7, "tanh {e_tanh}");
+    assert!(e_exp <= 3.6e-7, "exp {e_exp}");
+    // Beyond the clamp range, and NaN.
+    assert_eq!(sigmoid(-200.0), 1.0 / (1.0 + exp(200.0)));
+    assert!(sigmoid(-200.0) < 1e-37 && sigmoid(200.0) == 1.0);
+    assert_eq!((tanh(50.0), tanh(-50.0)), (1.0, -1.0));
+    assert!(sigmoid(f32::NAN).is_nan() && tanh(f32::NAN).is_nan() && exp(f32::NAN).is_nan());
+}
+
+#[test]
+fn recurrent_cells_of_every_variant_match_the_reference() {
+    use stylegestures_kernels::activation::{sigmoid, tanh};
+    for hidden in [1, 7, 16, 64, 67] {
+        let gates: Vec<f32> = values(4 * hidden, hidden as u64)
+            .iter()
+            .map(|v| 6.0 * v)
+            .collect();
+        let c0: Vec<f32> = values(hidden, 50 + hidden as u64)
+            .iter()
+            .map(|v| 2.0 * v)
+            .collect();
+        let h0 = values(hidden, 60 + hidden as u64);
+        // The approximations applied one element at a time.
+        let mut c_approx = c0.clone();
+        let mut h_approx = h0.clone();
+        for j in 0..hidden {
+            let (i, f, g, o) = (
+                gates[j],
+                gates[hidden + j],
+                gates[2 * hidden + j],
+                gates[3 * hidden + j],
+            );
+            c_approx[j] = sigmoid(f) * c0[j] + sigmoid(i) * tanh(g);
+            h_approx[j] = sigmoid(o) * tanh(c_approx[j]);
+        }
+        let (mut c_ref, mut h_ref) = (c0.clone(), h0.clone());
+        Kernels::SCALAR
+            .lstm_cell(&gates, &mut c_ref, &mut h_ref)
+            .unwrap();
+        let (gi, gh) = (&gates[..3 * hidden], &gates[hidden..]);
+        let mut g_ref = h0.clone();
+        Kernels::SCALAR.gru_cell(gi, gh, &mut g_ref).unwrap();
+        for k in Kernels::available() {
+            let (mut c, mut h) = (c0.clone(), h0.clone());
+            k.lstm_cell(&gates, &mut c, &mut h).unwrap();
+            for j in 0..hidden {
+                // 3 sigmoid and 2 tanh errors, through products of values below 1 and |c| < 3
+                assert!(
+                    (c[j] - c_ref[j]).abs() <= 2e-6 && (h[j] - h_ref[j]).abs() <= 2e-6,
+                    "{} lstm {hidden}",
+                    k.name()
+                );
+            }
+            if k.name() != "scalar" {
+                assert_eq!(
+                    (&c, &h),
+                    (&c_approx, &h_approx),
+                    "{} lstm {hidden}: the approximations, bit for bit",
+                    k.name()
+                );
+            }
+            let mut g = h0.clone();
+            k.gru_cell(gi, gh, &mut g).unwrap();
+            for j in 0..hidden {
+                assert!((g[j] - g_ref[j]).abs() <= 2e-6, "{} gru {hidden}", k.name());
+            }
+        }
+        let mut short = vec![0f32; hidden + 1];
+        assert_eq!(
+            Kernels::best().lstm_cell(&gates, &mut short, &mut h_ref.clone()),
+            Err(ShapeError::Gates)
+        );
+        assert_eq!(
+            Kernels::best().gru_cell(gi, &gates, &mut h_ref.clone()),
+            Err(ShapeError::Gates)
+        );
+    }
+}

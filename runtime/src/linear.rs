@@ -33,6 +33,16 @@ impl Linear<'_> {
     }
 }
 
+impl Linear<'_> {
+    /// Runs a recurrent cell kernel (sizes validated at load; a mismatch is an error).
+    pub fn cell(
+        &self,
+        f: impl FnOnce(&Kernels) -> core::result::Result<(), stylegestures_kernels::ShapeError>,
+    ) -> Result<()> {
+        f(&self.kernels).map_err(|_| Error::BadConfig("gate sizes do not fit the cell state"))
+    }
+}
+
 /// `y += v` for an f32 vector tensor (validated to be f32 of length `y.len()`).
 pub fn add_vector(v: &Tensor<'_>, y: &mut [f32]) {
     if let TensorData::F32(b) = v.data {

@@ -1,9 +1,5 @@
-//! Scalar maths for the device path: exact libm functions (f32).
-
-#[inline]
-pub fn tanh(x: f32) -> f32 {
-    libm::tanhf(x)
-}
+//! Scalar maths outside the recurrent cells (coupling scale, front end): libm (f32). The
+//! cells' nonlinearities are the kernels' (stylegestures-kernels).
 
 #[inline]
 pub fn sigmoid(x: f32) -> f32 {

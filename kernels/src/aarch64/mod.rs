@@ -17,5 +17,7 @@ pub(crate) fn neon() -> Option<Kernels> {
         f32: neon::matvec_f32,
         f16: neon::matvec_f16,
         i8: neon::matvec_i8,
+        lstm: neon::lstm_cell,
+        gru: neon::gru_cell,
     })
 }

@@ -2,6 +2,7 @@
 //! the scalar variant's exact bit conversion; int8 widened to i16 and multiplied into i32
 //! with `smlal`.
 
+use crate::activation::{gru_cell_with, lstm_cell_with, sigmoid, tanh};
 use crate::scalar;
 use crate::{float_rows, int_rows};
 use core::arch::aarch64::*;
@@ -151,4 +152,25 @@ fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
     }
     let s = vaddq_s32(vaddq_s32(acc[0], acc[1]), vaddq_s32(acc[2], acc[3]));
     vaddvq_s32(s).wrapping_add(scalar::dot_i8(&row[c..], &xq[c..]))
+}
+
+pub(super) fn lstm_cell(gates: &[f32], c: &mut [f32], h: &mut [f32]) {
+    // SAFETY: only reachable through `super::neon()`, which checked NEON.
+    unsafe { lstm_cell_vectorised(gates, c, h) }
+}
+
+pub(super) fn gru_cell(gi: &[f32], gh: &[f32], h: &mut [f32]) {
+    // SAFETY: only reachable through `super::neon()`, which checked NEON.
+    unsafe { gru_cell_vectorised(gi, gh, h) }
+}
+
+/// The approximate nonlinearities, vectorised by the compiler under the variant's features.
+#[target_feature(enable = "neon")]
+fn lstm_cell_vectorised(gates: &[f32], c: &mut [f32], h: &mut [f32]) {
+    lstm_cell_with(gates, c, h, sigmoid, tanh)
+}
+
+#[target_feature(enable = "neon")]
+fn gru_cell_vectorised(gi: &[f32], gh: &[f32], h: &mut [f32]) {
+    gru_cell_with(gi, gh, h, sigmoid, tanh)
 }

@@ -1,5 +1,6 @@
 //! AVX2 + FMA + F16C: 8 f32 lanes, four independent accumulators (32 columns per step).
 
+use crate::activation::{gru_cell_with, lstm_cell_with, sigmoid, tanh};
 use crate::scalar;
 use crate::{float_rows, int_rows};
 use core::arch::x86_64::*;
@@ -171,4 +172,25 @@ fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
     }
     let s = hsum_epi32(_mm256_add_epi32(acc[0], acc[1]));
     s.wrapping_add(scalar::dot_i8(&row[c..], &xq[c..]))
+}
+
+pub(super) fn lstm_cell(gates: &[f32], c: &mut [f32], h: &mut [f32]) {
+    // SAFETY: only reachable through `super::avx2()`, which checked AVX2, FMA and F16C.
+    unsafe { lstm_cell_vectorised(gates, c, h) }
+}
+
+pub(super) fn gru_cell(gi: &[f32], gh: &[f32], h: &mut [f32]) {
+    // SAFETY: only reachable through `super::avx2()`, which checked AVX2, FMA and F16C.
+    unsafe { gru_cell_vectorised(gi, gh, h) }
+}
+
+/// The approximate nonlinearities, vectorised by the compiler under the variant's features.
+#[target_feature(enable = "avx2,fma")]
+fn lstm_cell_vectorised(gates: &[f32], c: &mut [f32], h: &mut [f32]) {
+    lstm_cell_with(gates, c, h, sigmoid, tanh)
+}
+
+#[target_feature(enable = "avx2,fma")]
+fn gru_cell_vectorised(gi: &[f32], gh: &[f32], h: &mut [f32]) {
+    gru_cell_with(gi, gh, h, sigmoid, tanh)
 }

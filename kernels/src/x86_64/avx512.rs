@@ -1,6 +1,7 @@
 //! AVX-512 F + BW: 16 f32 lanes, four independent accumulators (64 columns per step); int8
 //! either through `vpmaddwd` + add or, with VNNI, `vpdpwssd`.
 
+use crate::activation::{gru_cell_with, lstm_cell_with, sigmoid, tanh};
 use crate::scalar;
 use crate::{float_rows, int_rows};
 use core::arch::x86_64::*;
@@ -209,4 +210,25 @@ fn dot_i8_vnni(row: &[u8], xq: &[i16]) -> i32 {
     }
     let s = _mm512_reduce_add_epi32(_mm512_add_epi32(acc[0], acc[1]));
     s.wrapping_add(scalar::dot_i8(&row[c..], &xq[c..]))
+}
+
+pub(super) fn lstm_cell(gates: &[f32], c: &mut [f32], h: &mut [f32]) {
+    // SAFETY: only reachable through `super::avx512()` / `avx512vnni()`, which checked AVX-512 F and BW.
+    unsafe { lstm_cell_vectorised(gates, c, h) }
+}
+
+pub(super) fn gru_cell(gi: &[f32], gh: &[f32], h: &mut [f32]) {
+    // SAFETY: only reachable through `super::avx512()` / `avx512vnni()`, which checked AVX-512 F and BW.
+    unsafe { gru_cell_vectorised(gi, gh, h) }
+}
+
+/// The approximate nonlinearities, vectorised by the compiler under the variant's features.
+#[target_feature(enable = "avx512f")]
+fn lstm_cell_vectorised(gates: &[f32], c: &mut [f32], h: &mut [f32]) {
+    lstm_cell_with(gates, c, h, sigmoid, tanh)
+}
+
+#[target_feature(enable = "avx512f")]
+fn gru_cell_vectorised(gi: &[f32], gh: &[f32], h: &mut [f32]) {
+    gru_cell_with(gi, gh, h, sigmoid, tanh)
 }

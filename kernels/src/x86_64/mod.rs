@@ -25,6 +25,8 @@ pub(crate) fn avx2() -> Option<Kernels> {
         f32: avx2::matvec_f32,
         f16: avx2::matvec_f16,
         i8: avx2::matvec_i8,
+        lstm: avx2::lstm_cell,
+        gru: avx2::gru_cell,
     })
 }
 
@@ -35,6 +37,8 @@ pub(crate) fn avx512() -> Option<Kernels> {
         f32: avx512::matvec_f32,
         f16: avx512::matvec_f16,
         i8: avx512::matvec_i8,
+        lstm: avx512::lstm_cell,
+        gru: avx512::gru_cell,
     })
 }
 
@@ -45,5 +49,7 @@ pub(crate) fn avx512vnni() -> Option<Kernels> {
         f32: avx512::matvec_f32,
         f16: avx512::matvec_f16,
         i8: avx512::matvec_i8_vnni,
+        lstm: avx512::lstm_cell,
+        gru: avx512::gru_cell,
     })
 }
