@@ -179,17 +179,17 @@ pub fn bench(
     let mut pushes = 0usize;
     while times.len() < frames {
         let before = generated.get();
+        // The input is made before the clock starts.
+        match input {
+            BenchInput::Control => control.iter_mut().for_each(|c| *c = rng.normal(&mut spare)),
+            BenchInput::Pcm => pcm
+                .iter_mut()
+                .for_each(|v| *v = 0.1 * rng.normal(&mut spare)),
+        }
         let t0 = Instant::now();
         match input {
-            BenchInput::Control => {
-                control.iter_mut().for_each(|c| *c = rng.normal(&mut spare));
-                synth.push_control(&control, &mut sink)
-            }
-            BenchInput::Pcm => {
-                pcm.iter_mut()
-                    .for_each(|v| *v = 0.1 * rng.normal(&mut spare));
-                synth.push_pcm(&pcm, &mut sink)
-            }
+            BenchInput::Control => synth.push_control(&control, &mut sink),
+            BenchInput::Pcm => synth.push_pcm(&pcm, &mut sink),
         }
         .map_err(|e| anyhow!("{e}"))?;
         let dt = t0.elapsed().as_secs_f64() * 1e3;
