@@ -1,5 +1,7 @@
 //! Synthesis allocates nothing per frame: a counting global allocator sees zero
-//! allocations while control frames and PCM are pushed and the synthesizer finishes.
+//! allocations on the synthesising thread while control frames and PCM are pushed and the
+//! synthesizer finishes. (Only that thread counts: the test harness's own threads allocate
+//! when they please.)
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -8,9 +10,16 @@ use stylegestures_runtime::{Model, PoseFrame, Synthesizer};
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Whether this thread's allocations count (const-initialised: no allocation to read).
+    static COUNTED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        if COUNTED.with(|c| c.get()) {
+            ALLOCS.fetch_add(1, Ordering::SeqCst);
+        }
         System.alloc(layout)
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -36,6 +45,7 @@ fn no_allocation_per_frame() {
         checksum += p.features[0];
     };
     let before = ALLOCS.load(Ordering::SeqCst);
+    COUNTED.with(|c| c.set(true));
     for _ in 0..60 {
         synth.push_control(&control, &mut sink).unwrap();
     }
@@ -44,6 +54,7 @@ fn no_allocation_per_frame() {
         synth.push_pcm(chunk, &mut sink).unwrap();
     }
     synth.finish(&mut sink).unwrap();
+    COUNTED.with(|c| c.set(false));
     let after = ALLOCS.load(Ordering::SeqCst);
     assert_eq!(after - before, 0, "synthesis allocated");
     // Control frames are used as given (no padding): the last `lookahead` of them only look
