@@ -12,6 +12,12 @@ pub struct Audio {
     pub samples: Vec<f32>,
 }
 
+/// Lowest sample rate a WAV may declare (below, there is no speech to hear, and resampling
+/// to the model's rate would multiply the length absurdly).
+pub const MIN_SAMPLE_RATE: u32 = 1000;
+/// Highest sample rate a WAV may declare.
+pub const MAX_SAMPLE_RATE: u32 = 768_000;
+
 /// Reads a PCM WAV file (8/16/24/32-bit integer or 32-bit float), averaging channels to
 /// mono. Integers are scaled by `2^(bits-1)` (8-bit unsigned around 128), so 16-bit data
 /// becomes `x / 32768`. Errors are one line naming the file.
@@ -20,22 +26,28 @@ pub fn read_wav(path: &Path) -> Result<Audio> {
 }
 
 fn read_wav_inner(path: &Path) -> Result<Audio> {
-    let file_len = std::fs::metadata(path)
-        .map_err(|e| anyhow!("cannot open: {e}"))?
-        .len();
-    let reader = hound::WavReader::open(path).map_err(describe_open_error)?;
+    let bytes = std::fs::read(path).map_err(|e| anyhow!("cannot open: {e}"))?;
+    parse_wav(&bytes)
+}
+
+/// [`read_wav`] on a WAV file's bytes held in memory (errors do not name a file).
+pub fn parse_wav(bytes: &[u8]) -> Result<Audio> {
+    let reader = hound::WavReader::new(std::io::Cursor::new(bytes)).map_err(describe_open_error)?;
     let spec = reader.spec();
     if spec.channels == 0 {
         bail!("WAV header declares zero channels");
     }
-    if spec.sample_rate == 0 {
-        bail!("WAV header declares a sample rate of 0");
+    if !(MIN_SAMPLE_RATE..=MAX_SAMPLE_RATE).contains(&spec.sample_rate) {
+        bail!(
+            "WAV header declares a sample rate of {} Hz; speech needs {MIN_SAMPLE_RATE} to {MAX_SAMPLE_RATE} Hz",
+            spec.sample_rate
+        );
     }
     let scale = sample_scale(spec)?;
-    // Bound the allocation by the file size: the header's count may be a lie.
-    let bytes = (spec.bits_per_sample as u64).div_ceil(8).max(1);
+    // Bound the allocation by the data size: the header's count may be a lie.
+    let width = (spec.bits_per_sample as u64).div_ceil(8).max(1);
     let promised = reader.len();
-    let cap = (promised as u64).min(file_len / bytes) as usize;
+    let cap = (promised as u64).min(bytes.len() as u64 / width) as usize;
     let interleaved = match spec.sample_format {
         hound::SampleFormat::Float => collect(reader.into_samples::<f32>(), promised, cap, |x| x)?,
         hound::SampleFormat::Int => collect(reader.into_samples::<i32>(), promised, cap, |x| {
@@ -44,6 +56,9 @@ fn read_wav_inner(path: &Path) -> Result<Audio> {
     };
     if interleaved.is_empty() {
         bail!("contains no audio samples");
+    }
+    if let Some(i) = interleaved.iter().position(|x| !x.is_finite()) {
+        bail!("sample {i} is not a finite number (NaN or infinity)");
     }
     Ok(Audio {
         sample_rate: spec.sample_rate,

@@ -130,6 +130,25 @@ fn bad_files_are_one_line_errors_naming_the_file() {
     b[20] = 2;
     std::fs::write(&odd, &b).unwrap();
     assert_error(&odd, "unsupported");
+
+    // A sample rate of 1 Hz would make resampling to 16 kHz 16000 times longer.
+    let slow = dir.path().join("slow.wav");
+    let mut b = bytes.clone();
+    b[24..28].copy_from_slice(&1u32.to_le_bytes());
+    b[28..32].copy_from_slice(&2u32.to_le_bytes()); // bytes per second, to match
+    std::fs::write(&slow, &b).unwrap();
+    assert_error(&slow, "sample rate of 1 Hz; speech needs 1000 to 768000 Hz");
+
+    // Float samples that are not numbers.
+    let nan = dir.path().join("nan.wav");
+    write(
+        &nan,
+        32,
+        hound::SampleFormat::Float,
+        1,
+        &[0.1f32, f32::NAN, 0.2],
+    );
+    assert_error(&nan, "sample 1 is not a finite number");
 }
 
 #[test]
