@@ -331,3 +331,74 @@ pub(crate) fn int_rows(
         store(yv, total * (le_f32(s) * x_scale), accumulate);
     }
 }
+
+/// As [`int_rows`], four rows at a time through `dot4` (the activations are loaded once for
+/// four weight streams); `dot` takes the last `rows % 4`. Each row's blocks are summed in
+/// the same order as [`int_rows`], so the results are the same bits.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn int_rows4(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+    dot: impl Fn(&[u8], &[i16]) -> i32,
+    dot4: impl Fn([&[u8]; 4], &[i16]) -> [i32; 4],
+) {
+    let Some(x_scale) = quantize_activations(x, xq) else {
+        y.iter_mut().for_each(|v| *v = f32::NAN);
+        return;
+    };
+    let xq = &xq[..];
+    let cols = xq.len();
+    if cols == 0 {
+        y.iter_mut().for_each(|v| store(v, 0.0, accumulate));
+        return;
+    }
+    let mut rows = values.chunks_exact(cols);
+    let mut row_scales = scales.chunks_exact(4);
+    let mut outputs = y.chunks_exact_mut(4);
+    for group in &mut outputs {
+        let (Some(r0), Some(r1), Some(r2), Some(r3)) =
+            (rows.next(), rows.next(), rows.next(), rows.next())
+        else {
+            return;
+        };
+        let mut totals = [0f32; 4];
+        let mut start = 0;
+        while start < cols {
+            let end = (start + INT_BLOCK).min(cols);
+            let sums = dot4(
+                [
+                    &r0[start..end],
+                    &r1[start..end],
+                    &r2[start..end],
+                    &r3[start..end],
+                ],
+                &xq[start..end],
+            );
+            for (t, s) in totals.iter_mut().zip(sums) {
+                *t += s as f32;
+            }
+            start = end;
+        }
+        for (yv, t) in group.iter_mut().zip(totals) {
+            let s = row_scales.next().map_or(0.0, le_f32);
+            store(yv, t * (s * x_scale), accumulate);
+        }
+    }
+    for ((yv, row), s) in outputs
+        .into_remainder()
+        .iter_mut()
+        .zip(rows)
+        .zip(row_scales)
+    {
+        let mut total = 0f32;
+        for (rb, xb) in row.chunks(INT_BLOCK).zip(xq.chunks(INT_BLOCK)) {
+            total += dot(rb, xb) as f32;
+        }
+        store(yv, total * (le_f32(s) * x_scale), accumulate);
+    }
+}

@@ -18,7 +18,7 @@ fn values(n: usize, seed: u64) -> Vec<f32> {
         .collect()
 }
 
-const ROWS: [usize; 3] = [1, 3, 7];
+const ROWS: [usize; 5] = [1, 3, 4, 7, 9];
 const COLS: [usize; 17] = [
     0, 1, 5, 8, 15, 16, 17, 31, 32, 33, 63, 64, 65, 100, 129, 949, 4097,
 ];

@@ -3,7 +3,7 @@
 
 use crate::activation::{gru_cell_with, lstm_cell_with, sigmoid, tanh};
 use crate::scalar;
-use crate::{float_rows, int_rows};
+use crate::{float_rows, int_rows4};
 use core::arch::x86_64::*;
 
 pub(super) fn matvec_f32(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
@@ -42,7 +42,7 @@ pub(super) fn matvec_i8(
 }
 
 /// The row loop compiled with the variant's features, so that each row's dot inlines.
-#[target_feature(enable = "avx512f,avx512bw")]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
 fn matvec_i8_rows(
     values: &[u8],
     scales: &[u8],
@@ -51,7 +51,16 @@ fn matvec_i8_rows(
     y: &mut [f32],
     accumulate: bool,
 ) {
-    int_rows(values, scales, x, xq, y, accumulate, |r, x| dot_i8(r, x))
+    int_rows4(
+        values,
+        scales,
+        x,
+        xq,
+        y,
+        accumulate,
+        |r, x| dot_i8(r, x),
+        |r, x| dot4_i8(r, x),
+    )
 }
 
 pub(super) fn matvec_i8_vnni(
@@ -68,7 +77,7 @@ pub(super) fn matvec_i8_vnni(
 }
 
 /// The row loop compiled with the variant's features, so that each row's dot inlines.
-#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vnni")]
 fn matvec_i8_vnni_rows(
     values: &[u8],
     scales: &[u8],
@@ -77,9 +86,16 @@ fn matvec_i8_vnni_rows(
     y: &mut [f32],
     accumulate: bool,
 ) {
-    int_rows(values, scales, x, xq, y, accumulate, |r, x| {
-        dot_i8_vnni(r, x)
-    })
+    int_rows4(
+        values,
+        scales,
+        x,
+        xq,
+        y,
+        accumulate,
+        |r, x| dot_i8_vnni(r, x),
+        |r, x| dot4_i8_vnni(r, x),
+    )
 }
 
 /// `row` holds `x.len()` little-endian f32 (checked by the caller's chunking).
@@ -231,4 +247,71 @@ fn lstm_cell_vectorised(gates: &[f32], c: &mut [f32], h: &mut [f32]) {
 #[target_feature(enable = "avx512f")]
 fn gru_cell_vectorised(gi: &[f32], gh: &[f32], h: &mut [f32]) {
     gru_cell_with(gi, gh, h, sigmoid, tanh)
+}
+
+/// Four rows' exact i32 sums against one block of `xq`: 32 columns per step (the activations
+/// loaded once for the four rows), the last `n % 32` through masked loads.
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+#[inline]
+fn dot4_i8(rows: [&[u8]; 4], xq: &[i16]) -> [i32; 4] {
+    let n = rows.iter().fold(xq.len(), |n, r| n.min(r.len()));
+    let xp = xq.as_ptr();
+    let rp = rows.map(|r| r.as_ptr());
+    let mut acc = [_mm512_setzero_si512(); 4];
+    let mut c = 0;
+    while c + 32 <= n {
+        // SAFETY: c + 32 <= n: 32 i16 of `xq` and 32 bytes of each row from c are in bounds.
+        let xv = unsafe { _mm512_loadu_si512(xp.add(c).cast()) };
+        for (a, p) in acc.iter_mut().zip(rp) {
+            // SAFETY: as above.
+            let wv = _mm512_cvtepi8_epi16(unsafe { _mm256_loadu_si256(p.add(c).cast()) });
+            *a = _mm512_add_epi32(*a, _mm512_madd_epi16(wv, xv));
+        }
+        c += 32;
+    }
+    if c < n {
+        let k: __mmask32 = (1u32 << (n - c)) - 1;
+        // SAFETY: only the n - c (< 32) lanes in bounds are enabled; masked-off lanes are not
+        // read (AVX-512 fault suppression).
+        let xv = unsafe { _mm512_maskz_loadu_epi16(k, xp.add(c)) };
+        for (a, p) in acc.iter_mut().zip(rp) {
+            // SAFETY: as above, n - c bytes of each row from c are in bounds.
+            let wv = _mm512_cvtepi8_epi16(unsafe { _mm256_maskz_loadu_epi8(k, p.add(c).cast()) });
+            *a = _mm512_add_epi32(*a, _mm512_madd_epi16(wv, xv));
+        }
+    }
+    acc.map(|a| _mm512_reduce_add_epi32(a))
+}
+
+/// As `dot4_i8`, multiplying and accumulating with VNNI's `vpdpwssd`.
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vnni")]
+#[inline]
+fn dot4_i8_vnni(rows: [&[u8]; 4], xq: &[i16]) -> [i32; 4] {
+    let n = rows.iter().fold(xq.len(), |n, r| n.min(r.len()));
+    let xp = xq.as_ptr();
+    let rp = rows.map(|r| r.as_ptr());
+    let mut acc = [_mm512_setzero_si512(); 4];
+    let mut c = 0;
+    while c + 32 <= n {
+        // SAFETY: c + 32 <= n: 32 i16 of `xq` and 32 bytes of each row from c are in bounds.
+        let xv = unsafe { _mm512_loadu_si512(xp.add(c).cast()) };
+        for (a, p) in acc.iter_mut().zip(rp) {
+            // SAFETY: as above.
+            let wv = _mm512_cvtepi8_epi16(unsafe { _mm256_loadu_si256(p.add(c).cast()) });
+            *a = _mm512_dpwssd_epi32(*a, wv, xv);
+        }
+        c += 32;
+    }
+    if c < n {
+        let k: __mmask32 = (1u32 << (n - c)) - 1;
+        // SAFETY: only the n - c (< 32) lanes in bounds are enabled; masked-off lanes are not
+        // read (AVX-512 fault suppression).
+        let xv = unsafe { _mm512_maskz_loadu_epi16(k, xp.add(c)) };
+        for (a, p) in acc.iter_mut().zip(rp) {
+            // SAFETY: as above, n - c bytes of each row from c are in bounds.
+            let wv = _mm512_cvtepi8_epi16(unsafe { _mm256_maskz_loadu_epi8(k, p.add(c).cast()) });
+            *a = _mm512_dpwssd_epi32(*a, wv, xv);
+        }
+    }
+    acc.map(|a| _mm512_reduce_add_epi32(a))
 }

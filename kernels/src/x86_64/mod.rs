@@ -30,9 +30,9 @@ pub(crate) fn avx2() -> Option<Kernels> {
     })
 }
 
-/// AVX-512 F and BW (Skylake-SP, Zen 4 and later).
+/// AVX-512 F, BW and VL (Skylake-SP, Zen 4 and later).
 pub(crate) fn avx512() -> Option<Kernels> {
-    has!("avx512f", "avx512bw").then_some(Kernels {
+    has!("avx512f", "avx512bw", "avx512vl").then_some(Kernels {
         name: "avx512",
         f32: avx512::matvec_f32,
         f16: avx512::matvec_f16,
@@ -44,7 +44,7 @@ pub(crate) fn avx512() -> Option<Kernels> {
 
 /// AVX-512 with VNNI: int8 through `vpdpwssd` (multiply and accumulate in one instruction).
 pub(crate) fn avx512vnni() -> Option<Kernels> {
-    has!("avx512f", "avx512bw", "avx512vnni").then_some(Kernels {
+    has!("avx512f", "avx512bw", "avx512vl", "avx512vnni").then_some(Kernels {
         name: "avx512vnni",
         f32: avx512::matvec_f32,
         f16: avx512::matvec_f16,
