@@ -23,6 +23,7 @@ impl Array {
 
 /// Parses .npy bytes holding f32 or f64 (C order) into f32.
 pub fn parse_npy(bytes: &[u8]) -> Result<Array> {
+    check_header(bytes)?;
     let npy = npyz::NpyFile::new(bytes).context("not a valid .npy file")?;
     if npy.order() != npyz::Order::C {
         bail!("Fortran-ordered arrays are not supported; save with C order");
@@ -38,7 +39,10 @@ pub fn parse_npy(bytes: &[u8]) -> Result<Array> {
             .collect(),
         other => bail!("unsupported dtype {other} (expected float32 or float64)"),
     };
-    let expected: usize = shape.iter().product();
+    let expected = shape
+        .iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d))
+        .context("array shape overflows")?;
     if data.len() != expected {
         bail!(
             "array data is truncated: {} of {expected} values",
@@ -46,6 +50,40 @@ pub fn parse_npy(bytes: &[u8]) -> Result<Array> {
         );
     }
     Ok(Array { shape, data })
+}
+
+/// Refuses headers that are not a plain `{'descr': ..., 'fortran_order': ..., 'shape': (...)}`
+/// before the header parser sees them: it backtracks exponentially on deep nesting (a
+/// 166-byte header of brackets took a minute).
+fn check_header(bytes: &[u8]) -> Result<()> {
+    const MAGIC: &[u8] = b"\x93NUMPY";
+    if bytes.len() < 10 || &bytes[..6] != MAGIC {
+        bail!("not a valid .npy file (no NUMPY magic)");
+    }
+    let (len, start): (usize, usize) = match bytes[6] {
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
+        2 | 3 if bytes.len() >= 12 => (
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+            12,
+        ),
+        v => bail!("not a valid .npy file (format version {v})"),
+    };
+    let header = bytes
+        .get(start..start.saturating_add(len))
+        .context("not a valid .npy file (header truncated)")?;
+    let mut depth = 0usize;
+    for &b in header {
+        match b {
+            b'(' | b'[' | b'{' => depth += 1,
+            b')' | b']' | b'}' => depth = depth.saturating_sub(1),
+            b'\n' | b' '..=b'~' => {}
+            _ => bail!("not a valid .npy file (header has non-text bytes)"),
+        }
+        if depth > 3 {
+            bail!("not a valid .npy file (header nests too deeply)");
+        }
+    }
+    Ok(())
 }
 
 /// Reads an .npy file; errors name the file.

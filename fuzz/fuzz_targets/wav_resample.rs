@@ -18,6 +18,8 @@ fuzz_target!(|data: &[u8]| {
     let at16k = resample(&audio.samples, audio.sample_rate, 16000);
     assert!(at16k.iter().all(|x| x.is_finite()));
     let cfg = stylegestures_mel_config(16000, PadMode::Constant).unwrap();
-    let mel = log_mel(&Audio { sample_rate: 16000, samples: at16k }, &cfg).unwrap();
-    assert!(mel.iter().all(|x| x.is_finite()));
+    // Samples beyond the front end's range are an error; what it accepts gives finite features.
+    if let Ok(mel) = log_mel(&Audio { sample_rate: 16000, samples: at16k }, &cfg) {
+        assert!(mel.iter().all(|x| x.is_finite()));
+    }
 });

@@ -16,6 +16,9 @@ pub enum Error {
     NonFinite,
     /// A size computation overflowed.
     SizeOverflow,
+    /// The flow produced a pose that is not finite: the model's weights overflow f32 on this
+    /// input. The synthesizer must be [`reset`](crate::Synthesizer::reset) before reuse.
+    NonFiniteOutput,
 }
 
 impl From<stylegestures_weights::Error> for Error {
@@ -37,6 +40,9 @@ impl fmt::Display for Error {
             Error::BadConfig(what) => write!(f, "bad configuration: {what}"),
             Error::NonFinite => f.write_str("input contains NaN or infinity"),
             Error::SizeOverflow => f.write_str("size computation overflowed"),
+            Error::NonFiniteOutput => f.write_str(
+                "the model produced a pose that is not finite (its weights overflow on this input)",
+            ),
         }
     }
 }

@@ -431,6 +431,12 @@ fn real_power(z: &[f32], tw: &[f32], power: &mut [f32]) {
 // ---------------------------------------------------------------------------------------
 // The front end.
 
+/// Largest PCM sample magnitude the front end takes. Audio is nominally in [-1, 1); up to
+/// 1e6 (int16 values passed as floats, say) a frame's total power stays within f32's range
+/// (by Parseval at most (n_fft * 1e6)^2: 4.4e18 for n_fft 2048, 1.2e36 at the largest
+/// n_fft), beyond it the log-mel could overflow to infinity.
+pub const MAX_SAMPLE: f32 = 1e6;
+
 /// Streaming log-mel front end over a caller-provided arena (see the module docs).
 pub struct MelFrontend<'a> {
     cfg: MelConfig,
@@ -502,8 +508,9 @@ impl<'a> MelFrontend<'a> {
         &self.cfg
     }
 
-    /// Feeds samples (f32, nominally in [-1, 1)); `sink` receives each completed frame of
-    /// `n_mels` log-mel values. Output does not depend on how the input is chunked.
+    /// Feeds samples (f32, nominally in [-1, 1); finite and at most [`MAX_SAMPLE`] in
+    /// magnitude, or an error); `sink` receives each completed frame of `n_mels` log-mel
+    /// values. Output does not depend on how the input is chunked.
     pub fn push(&mut self, samples: &[f32], sink: &mut impl FnMut(&[f32])) -> Result<()> {
         if self.finished {
             return Err(Error::BadConfig(
@@ -512,6 +519,11 @@ impl<'a> MelFrontend<'a> {
         }
         if !samples.iter().all(|x| x.is_finite()) {
             return Err(Error::NonFinite);
+        }
+        if !samples.iter().all(|x| x.abs() <= MAX_SAMPLE) {
+            return Err(Error::BadConfig(
+                "mel: a PCM sample exceeds 1e6 in magnitude (samples are nominally in [-1, 1))",
+            ));
         }
         let mut rest = samples;
         loop {

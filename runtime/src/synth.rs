@@ -113,6 +113,10 @@ impl<'m, 'a> Core<'m, 'a> {
                 ),
             }
             self.reverse_flow()?;
+            if !self.z.iter().all(|v| v.is_finite()) {
+                // Weights whose products overflow f32 (a blob can hold any finite values).
+                return Err(Error::NonFiniteOutput);
+            }
             self.pose.copy_from_slice(self.z);
             // The new pose enters the autoregressive window.
             let past = &mut self.input[s.z1..s.z1 + s.seqlen * s.pose];
