@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # Reproduces models/default.sgw: synthetic demo data, training, int8 export (the same weights
 # given espeak-ng 1.51; the blob's notes name the data folder).
-# About 30 minutes on 2 CPU cores with ABLATION=1 (2000 steps at ~0.8-0.9 s, the two runs
-# side by side, one core each). Needs espeak-ng (Debian package `espeak-ng`). STEPS
+# About 70 minutes on 2 CPU cores with ABLATION=1 (4000 steps at ~1 s, the two runs side by
+# side, one core each; measured: steps 2000 to 3000 in 16 min), plus the demo data. Needs
+# espeak-ng (Debian package `espeak-ng`). STEPS
 # overrides the number of steps; ABLATION=1 also trains the same model with the speech zeroed
 # (runs/default-zero-control), for the comparison in the README.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-STEPS=${STEPS:-2000}
+STEPS=${STEPS:-4000}
 cargo build --release -p stylegestures-train
 bin=./target/release/stylegestures-train
 data=data/demo-480
