@@ -109,6 +109,9 @@ fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
     while c + 64 <= n {
         for (k, a) in acc.iter_mut().enumerate() {
             let i = c + 16 * k;
+            // The same columns PREFETCH_AHEAD rows on (rows follow each other in memory); a
+            // prefetch dereferences nothing.
+            _mm_prefetch::<_MM_HINT_T0>(rp.wrapping_add(4 * (i + PREFETCH_AHEAD * n)).cast());
             // SAFETY: i + 16 <= n, so 16 f32 of `x` and 64 bytes of `row` from element i are
             // in bounds; loadu has no alignment requirement.
             let (wv, xv) = unsafe {
@@ -147,6 +150,9 @@ fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
     while c + 64 <= n {
         for (k, a) in acc.iter_mut().enumerate() {
             let i = c + 16 * k;
+            // The same columns PREFETCH_AHEAD rows on (rows follow each other in memory); a
+            // prefetch dereferences nothing.
+            _mm_prefetch::<_MM_HINT_T0>(rp.wrapping_add(2 * (i + PREFETCH_AHEAD * n)).cast());
             // SAFETY: i + 16 <= n: 32 bytes of `row` and 16 f32 of `x` from element i are
             // in bounds; unaligned loads.
             let (wv, xv) = unsafe {
@@ -249,6 +255,9 @@ fn gru_cell_vectorised(gi: &[f32], gh: &[f32], h: &mut [f32]) {
     gru_cell_with(gi, gh, h, sigmoid, tanh)
 }
 
+/// Prefetch distance of the int8 row streams, in rows.
+const PREFETCH_AHEAD: usize = 4;
+
 /// Four rows' exact i32 sums against one block of `xq`: 32 columns per step (the activations
 /// loaded once for the four rows), the last `n % 32` through masked loads.
 #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
@@ -263,6 +272,9 @@ fn dot4_i8(rows: [&[u8]; 4], xq: &[i16]) -> [i32; 4] {
         // SAFETY: c + 32 <= n: 32 i16 of `xq` and 32 bytes of each row from c are in bounds.
         let xv = unsafe { _mm512_loadu_si512(xp.add(c).cast()) };
         for (a, p) in acc.iter_mut().zip(rp) {
+            // The same columns of the next four rows (they follow these in memory): a
+            // prefetch is only a hint and dereferences nothing, so any address will do.
+            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(c + PREFETCH_AHEAD * n).cast());
             // SAFETY: as above.
             let wv = _mm512_cvtepi8_epi16(unsafe { _mm256_loadu_si256(p.add(c).cast()) });
             *a = _mm512_add_epi32(*a, _mm512_madd_epi16(wv, xv));
@@ -296,6 +308,9 @@ fn dot4_i8_vnni(rows: [&[u8]; 4], xq: &[i16]) -> [i32; 4] {
         // SAFETY: c + 32 <= n: 32 i16 of `xq` and 32 bytes of each row from c are in bounds.
         let xv = unsafe { _mm512_loadu_si512(xp.add(c).cast()) };
         for (a, p) in acc.iter_mut().zip(rp) {
+            // The same columns of the next four rows (they follow these in memory): a
+            // prefetch is only a hint and dereferences nothing, so any address will do.
+            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(c + PREFETCH_AHEAD * n).cast());
             // SAFETY: as above.
             let wv = _mm512_cvtepi8_epi16(unsafe { _mm256_loadu_si256(p.add(c).cast()) });
             *a = _mm512_dpwssd_epi32(*a, wv, xv);
