@@ -22,5 +22,6 @@ pub mod motion_stats;
 pub mod npyio;
 pub mod pose;
 pub mod rotation;
+pub mod stdout;
 pub mod synthesis;
 pub mod torch_flow;

@@ -4,6 +4,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use stylegestures::export::Quant;
+use stylegestures::out;
 use stylegestures::{bench, evaluate, fsutil, import_model, inspect, npyio, synthesis};
 use stylegestures_runtime::Kernels;
 
@@ -253,20 +254,20 @@ fn run(cli: Cli) -> Result<()> {
                 temperature,
                 |r| {
                     if !json {
-                        println!("{}", r.summary_line());
+                        out!("{}", r.summary_line());
                     }
                 },
                 |w, why| eprintln!("{}: skipped: {why}", w.display()),
             )?;
             if json {
-                println!("{}", serde_json::to_string_pretty(&results)?);
+                out!("{}", serde_json::to_string_pretty(&results)?);
             }
         }
         Command::Inspect { model, json } => {
             let bytes = synthesis::load_model_bytes(Some(&model))?;
             let m = synthesis::model(&bytes)?;
             if json {
-                println!("{}", serde_json::to_string_pretty(&inspect::describe(&m))?);
+                out!("{}", serde_json::to_string_pretty(&inspect::describe(&m))?);
             } else {
                 print!("{}", inspect::describe_text(&m));
             }
@@ -314,7 +315,7 @@ fn run(cli: Cli) -> Result<()> {
                 input.batch,
                 input.frames,
             )?;
-            println!("{}", serde_json::json!({ "nll": nll }));
+            out!("{}", serde_json::json!({ "nll": nll }));
         }
         Command::Bench {
             model,
@@ -347,7 +348,7 @@ fn run(cli: Cli) -> Result<()> {
                 m.set_kernels(k);
                 let r = bench::bench(&m, input, frames, warmup)?;
                 if !json {
-                    println!("kernels {:<11} median {:.4} ms/frame (p10 {:.4}, p90 {:.4}), real-time factor {:.5}", r.kernels, r.per_frame_ms_median, r.per_frame_ms_p10, r.per_frame_ms_p90, r.real_time_factor);
+                    out!("kernels {:<11} median {:.4} ms/frame (p10 {:.4}, p90 {:.4}), real-time factor {:.5}", r.kernels, r.per_frame_ms_median, r.per_frame_ms_p10, r.per_frame_ms_p90, r.real_time_factor);
                 }
                 results.push(r.to_json(&m));
             }
@@ -357,9 +358,9 @@ fn run(cli: Cli) -> Result<()> {
                 } else {
                     serde_json::Value::Array(results)
                 };
-                println!("{out}");
+                out!("{out}");
             } else {
-                println!("frames {frames} after {warmup} warm-up, input {input:?}, one thread; weight bytes {}, arena bytes {}", m.weight_bytes(), m.arena_len() * 4);
+                out!("frames {frames} after {warmup} warm-up, input {input:?}, one thread; weight bytes {}, arena bytes {}", m.weight_bytes(), m.arena_len() * 4);
             }
         }
     }

@@ -273,6 +273,69 @@ fn inspect_and_bench_report_the_model() {
     ] {
         assert!(v[k].as_f64().is_some_and(|x| x > 0.0), "{k} in {json}");
     }
+    // A random model of a reference size, on every kernel variant: one object each.
+    let json = run_ok(exe().args([
+        "bench",
+        "--preset",
+        "small",
+        "--quant",
+        "f16",
+        "--kernels",
+        "all",
+        "--frames",
+        "5",
+        "--warmup",
+        "1",
+        "--json",
+    ]));
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let runs = v.as_array().expect("an array with --kernels all");
+    let names: Vec<_> = stylegestures_runtime::Kernels::available()
+        .map(|k| k.name())
+        .collect();
+    assert_eq!(runs.len(), names.len(), "{json}");
+    for (r, name) in runs.iter().zip(&names) {
+        assert_eq!(r["kernels"], *name);
+        assert_eq!(
+            (r["flow_steps"].as_u64(), r["hidden"].as_u64()),
+            (Some(4), Some(64))
+        );
+        assert_eq!(r["weights"], "f16");
+    }
+    let err = exe()
+        .args(["bench", "--kernels", "sse9", "--frames", "2"])
+        .output()
+        .unwrap();
+    assert!(!err.status.success());
+    let msg = String::from_utf8_lossy(&err.stderr);
+    assert!(
+        msg.contains("--kernels sse9: not available") && msg.contains("scalar"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn a_closed_stdout_ends_quietly_not_in_a_panic() {
+    // `stylegestures bench --kernels all | head -1`: the reader is gone before the output.
+    let mut child = exe()
+        .args([
+            "bench",
+            "--kernels",
+            "all",
+            "--frames",
+            "5",
+            "--warmup",
+            "1",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.code(), Some(141), "{stderr}");
 }
 
 #[test]

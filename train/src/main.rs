@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use stylegestures::export::Quant;
-use stylegestures::fsutil;
+use stylegestures::{fsutil, out};
 use stylegestures_train::{demo, train, training};
 
 #[derive(Parser)]
@@ -164,7 +164,7 @@ fn run(cli: Cli) -> Result<()> {
             seed,
         } => {
             let r = training::heldout_nll(&run, &data, pose_dropout, seed)?;
-            println!("{}", serde_json::to_string(&r)?);
+            out!("{}", serde_json::to_string(&r)?);
         }
         Command::Export {
             run,
@@ -208,7 +208,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Nll { model, x, cond } => {
             let input = stylegestures::likelihood::NllInputs::read(&x, &cond)?;
             let nll = nll_of(&model, &input)?;
-            println!("{}", serde_json::json!({ "nll": nll }));
+            out!("{}", serde_json::json!({ "nll": nll }));
         }
         Command::Bench {
             config,
@@ -251,14 +251,14 @@ fn bench_train(config: Option<&Path>, steps: usize, json: bool) -> Result<()> {
     t.sort_by(|a, b| a.total_cmp(b));
     let median = t[t.len() / 2];
     if json {
-        println!(
+        out!(
             "{}",
             serde_json::json!({"train_step_s_median": median, "steps": t.len(), "k": cfg.k, "hidden": cfg.hidden, "batch": cfg.batch_size, "frames": cfg.window, "pytorch_reference_s": training::PYTORCH_STEP_S})
         );
     } else {
-        println!("training step (K {}, H {}, batch {}, {} frames): median {:.3} s over {} steps ({:.2} steps/s)", cfg.k, cfg.hidden, cfg.batch_size, cfg.window, median, t.len(), 1.0 / median);
+        out!("training step (K {}, H {}, batch {}, {} frames): median {:.3} s over {} steps ({:.2} steps/s)", cfg.k, cfg.hidden, cfg.batch_size, cfg.window, median, t.len(), 1.0 / median);
         let [lo, hi] = training::PYTORCH_STEP_S;
-        println!("original PyTorch code, same machine, 1 thread (K 4, H 64, batch 80, 95 frames): {lo:.2}-{hi:.2} s per step");
+        out!("original PyTorch code, same machine, 1 thread (K 4, H 64, batch 80, 95 frames): {lo:.2}-{hi:.2} s per step");
     }
     Ok(())
 }
