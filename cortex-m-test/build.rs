@@ -6,7 +6,12 @@ fn main() {
     fs::copy("memory.x", out.join("memory.x")).unwrap();
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=memory.x");
-    for f in ["data/model.sgw", "data/control.f32", "data/latents.f32"] {
+    for f in [
+        "data/model.sgw",
+        "data/control.f32",
+        "data/latents.f32",
+        "data/pcm.f32",
+    ] {
         println!("cargo:rerun-if-changed={f}");
     }
 }

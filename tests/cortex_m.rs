@@ -20,9 +20,8 @@ use stylegestures::export::Quant;
 use stylegestures::synthesis::{model, synth_control};
 
 const TARGET: &str = "thumbv7em-none-eabihf";
-const FIXTURE: &str = "small_gru";
 /// f32 weights (~3.6 MB) fit the 4 MiB code SSRAM with the program (see cortex-m-test/memory.x).
-const QUANT: Quant = Quant::F32;
+const FIXTURE: &str = "small_gru";
 /// Debian's qemu-utils and qemu-system-arm must come from one suite (apt removes or refuses
 /// a mismatched qemu-utils): install both in one command, from bookworm-backports where the
 /// installed qemu-utils is a backport (`apt-cache policy qemu-utils` tells).
@@ -112,12 +111,16 @@ fn run_with_timeout(mut cmd: Command, limit: Duration) -> (Option<ExitStatus>, S
     (status, out.join().unwrap(), err.join().unwrap())
 }
 
-/// `cargo build --release` of the device crate, isolated from the host build's settings.
-fn build_firmware() -> PathBuf {
+/// `cargo build --release` of the device crate with `features`, isolated from the host
+/// build's settings.
+fn build_firmware(features: &[&str]) -> PathBuf {
     let dir = crate_dir();
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let mut cmd = Command::new(cargo);
     cmd.args(["build", "--release"]).current_dir(&dir);
+    if !features.is_empty() {
+        cmd.arg("--features").arg(features.join(","));
+    }
     // Nothing of the host build may leak in: flags, target, profile or target-dir settings
     // (the device crate's own .cargo/config.toml sets the target and the linker script).
     for (key, _) in std::env::vars_os() {
@@ -186,40 +189,46 @@ fn parse_poses(stdout: &str, d: usize) -> Vec<(u64, bool, Vec<f32>)> {
     poses
 }
 
-#[test]
-fn cortex_m4f_emulated_matches_host_and_reference() {
-    if let Some(what) = missing_tools() {
-        if std::env::var("STYLEGESTURES_SKIP_QEMU").as_deref() == Ok("1") {
-            eprintln!("NOTICE: STYLEGESTURES_SKIP_QEMU=1 and {what} missing: emulated Cortex-M4F test skipped");
-            return;
-        }
-        panic!("the emulated Cortex-M4F test needs {what}; install it (`scripts/test` does), or set STYLEGESTURES_SKIP_QEMU=1 to skip");
+/// One emulated run: what the device printed.
+struct DeviceRun {
+    poses: Vec<(u64, bool, Vec<f32>)>,
+    /// Instructions per timed push (SysTick ticks under `-icount`, scaled by the calibration
+    /// loop): each push that generated a pose.
+    instructions: Vec<f64>,
+    stdout: String,
+}
+
+impl DeviceRun {
+    fn standardised(&self) -> Vec<f32> {
+        self.poses.iter().flat_map(|(_, _, v)| v.clone()).collect()
     }
 
-    // (a) The model and fixture B item 0, written where the firmware include_bytes! them.
-    let blob = import_fixture(FIXTURE, QUANT);
-    let m = model(&blob).unwrap();
-    let s = *m.sizes();
-    let fx = npz(FIXTURE, "fixture_b_reverse.npz");
-    let control = control_item(&fx, 0);
-    let z = z_item(&fx, 0);
+    /// Median instructions per generated frame.
+    fn median_instructions(&self) -> f64 {
+        let mut v = self.instructions.clone();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    }
+}
+
+/// Writes the inputs where the firmware `include_bytes!` them, builds it (with `features`),
+/// runs it on QEMU's mps2-an386 with `-icount shift=0` (one instruction per ns of virtual
+/// time, so SysTick ticks count instructions) and parses its output.
+fn run_on_device(
+    blob: &[u8],
+    control: &[f32],
+    latents: &[f32],
+    pcm: &[f32],
+    features: &[&str],
+    pose_dim: usize,
+) -> DeviceRun {
     let data = crate_dir().join("data");
     std::fs::create_dir_all(&data).unwrap();
-    write_if_changed(&data.join("model.sgw"), &blob);
-    write_if_changed(&data.join("control.f32"), &le_bytes(&control.data));
-    write_if_changed(&data.join("latents.f32"), &le_bytes(&z.data));
-    eprintln!(
-        "cortex-m-test: {FIXTURE} {QUANT:?} blob {} bytes, control {:?}, latents {:?}, arena {} f32",
-        blob.len(),
-        control.shape,
-        z.shape,
-        m.arena_len()
-    );
-
-    // (b) Build.
-    let elf = build_firmware();
-
-    // (c) Run on the emulated Cortex-M4F.
+    write_if_changed(&data.join("model.sgw"), blob);
+    write_if_changed(&data.join("control.f32"), &le_bytes(control));
+    write_if_changed(&data.join("latents.f32"), &le_bytes(latents));
+    write_if_changed(&data.join("pcm.f32"), &le_bytes(pcm));
+    let elf = build_firmware(features);
     let mut qemu = Command::new("qemu-system-arm");
     qemu.args([
         "-machine",
@@ -229,16 +238,20 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
         "-nographic",
         "-monitor",
         "none",
+        "-icount",
+        "shift=0",
     ])
     .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
     .arg(&elf);
     let t = Instant::now();
     let (status, out, err) = run_with_timeout(qemu, QEMU_TIMEOUT);
-    let wall = t.elapsed();
     let Some(status) = status else {
         panic!("qemu-system-arm ran over {QEMU_TIMEOUT:?} and was killed; output so far:\n{out}\n{err}");
     };
-    for line in out.lines().filter(|l| !l.starts_with("POSE ")) {
+    for line in out
+        .lines()
+        .filter(|l| !l.starts_with("POSE ") && !l.starts_with("TICKS "))
+    {
         eprintln!("device: {line}");
     }
     if let Some(e) = out.lines().find(|l| l.starts_with("ERROR")) {
@@ -248,18 +261,65 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
         status.success(),
         "qemu-system-arm exited with {status}:\n{out}\n{err}"
     );
-    let poses = parse_poses(&out, s.pose);
+    eprintln!(
+        "cortex-m-test: emulated run {:.2} s wall (QEMU TCG, not device time)",
+        t.elapsed().as_secs_f64()
+    );
+    let ticks: Vec<f64> = out
+        .lines()
+        .find_map(|l| l.strip_prefix("TICKS "))
+        .expect("a TICKS line")
+        .split(' ')
+        .map(|t| t.parse().expect("TICKS values are integers"))
+        .collect();
+    // The calibration loop: cortex-m's asm::delay(100_000) runs 1 + 100_000 / 2 iterations
+    // of `subs; bne`, 100_002 instructions.
+    let per_tick = 100_002.0 / ticks[0];
+    DeviceRun {
+        poses: parse_poses(&out, pose_dim),
+        instructions: ticks[1..].iter().map(|t| t * per_tick).collect(),
+        stdout: out,
+    }
+}
+
+#[test]
+fn cortex_m4f_emulated_matches_host_and_reference() {
+    if let Some(what) = missing_tools() {
+        if std::env::var("STYLEGESTURES_SKIP_QEMU").as_deref() == Ok("1") {
+            eprintln!("NOTICE: STYLEGESTURES_SKIP_QEMU=1 and {what} missing: emulated Cortex-M4F test skipped");
+            return;
+        }
+        panic!("the emulated Cortex-M4F test needs {what}; install it (`scripts/test` does), or set STYLEGESTURES_SKIP_QEMU=1 to skip");
+    }
+    let fx = npz(FIXTURE, "fixture_b_reverse.npz");
+    let control = control_item(&fx, 0);
+    let z = z_item(&fx, 0);
+
+    // (1) f32, the reference's control frames and latents: bit for bit the host's scalar
+    // kernels, and the PyTorch reference within the f32 budget.
+    let blob = import_fixture(FIXTURE, Quant::F32);
+    let m = model(&blob).unwrap();
+    let s = *m.sizes();
+    eprintln!(
+        "cortex-m-test: {FIXTURE} f32 blob {} bytes, control {:?}, latents {:?}, arena {} bytes",
+        blob.len(),
+        control.shape,
+        z.shape,
+        4 * m.arena_len()
+    );
+    let run = run_on_device(&blob, &control.data, &z.data, &[], &[], s.pose);
     let rows = control.shape[0] - s.lookahead;
     assert!(
-        out.lines().any(|l| l == format!("DONE {rows}")),
-        "no `DONE {rows}` line:\n{out}\n{err}"
+        run.stdout.lines().any(|l| l == format!("DONE {rows}")),
+        "no `DONE {rows}` line:\n{}",
+        run.stdout
     );
     assert_eq!(
-        poses.len(),
+        run.poses.len(),
         rows,
         "one pose per control frame after the lookahead"
     );
-    for (i, (index, generated, _)) in poses.iter().enumerate() {
+    for (i, (index, generated, _)) in run.poses.iter().enumerate() {
         assert_eq!(*index, i as u64, "pose indices in order");
         assert_eq!(
             *generated,
@@ -267,16 +327,7 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
             "the first L poses are the mean pose, the rest generated"
         );
     }
-    eprintln!(
-        "cortex-m-test: emulated run {:.2} s wall ({} poses, {} generated; QEMU TCG, not device time)",
-        wall.as_secs_f64(),
-        rows,
-        rows - s.seqlen
-    );
-    let device: Vec<f32> = poses.into_iter().flat_map(|(_, _, v)| v).collect();
-
-    // (d) Against the host on the same blob with the same (scalar) kernels: bitwise, as both
-    // are IEEE f32 with libm's software functions and the same operation order.
+    let device = run.standardised();
     let mut scalar_model = m.clone();
     scalar_model.set_kernels(stylegestures_runtime::Kernels::SCALAR);
     let host = synth_control(&scalar_model, &control, Some(&z), 0, 1.0).unwrap();
@@ -288,7 +339,7 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
         .count();
     let vs_host = max_abs_diff(&device, &host.standardised);
     eprintln!(
-        "cortex-m-test: device vs host: {differing} of {} values differ in bits, max abs diff {vs_host:.3e}",
+        "cortex-m-test: f32 device vs host scalar: {differing} of {} values differ in bits, max abs diff {vs_host:.3e}",
         device.len()
     );
     assert!(vs_host <= 1e-6, "device vs host max abs diff {vs_host}");
@@ -296,15 +347,13 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
     let fastest = synth_control(&m, &control, Some(&z), 0, 1.0).unwrap();
     let vs_fastest = max_abs_diff(&device, &fastest.standardised);
     eprintln!(
-        "cortex-m-test: device vs host {} kernels: max abs diff {vs_fastest:.3e}",
+        "cortex-m-test: f32 device vs host {} kernels: max abs diff {vs_fastest:.3e}",
         m.kernels().name()
     );
     assert!(
         vs_fastest <= 1e-4,
         "device vs host fastest kernels {vs_fastest}"
     );
-
-    // Against the PyTorch reference (the generated frames).
     let reference = sampled_item(&fx, 0);
     let generated = &device[s.seqlen * s.pose..];
     assert!(
@@ -312,14 +361,73 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
         "first L frames are zeros"
     );
     let vs_ref = max_abs_diff(generated, &reference);
-    let sd = std_dev(&reference);
-    let budget = match QUANT {
-        Quant::F32 => 1e-4,
-        Quant::F16 => 0.01 * sd,
-        Quant::Int8 => 0.05 * sd,
-    };
     eprintln!(
-        "cortex-m-test: device vs PyTorch reference: max abs diff {vs_ref:.3e} (budget {budget:.1e}; reference std {sd:.3})"
+        "cortex-m-test: f32 device vs PyTorch reference: max abs diff {vs_ref:.3e} (budget 1e-4)"
     );
-    assert!(vs_ref <= budget, "device vs reference {vs_ref} > {budget}");
+    assert!(vs_ref <= 1e-4, "device vs reference {vs_ref} > 1e-4");
+    let f32_instructions = run.median_instructions();
+
+    // (2) int8 from PCM (three seconds of real speech through the device's front end, latents
+    // sampled with seed 0): as the host's scalar kernels (bit for bit: the same code and
+    // integer arithmetic), and within the int8 budget of its f32 synthesis of the same audio.
+    let speech = stylegestures::audio::read_wav(&root().join("examples/speech.wav")).unwrap();
+    let pcm: Vec<f32> = speech.samples[8000..56000].to_vec();
+    let audio = stylegestures::audio::Audio {
+        sample_rate: speech.sample_rate,
+        samples: pcm.clone(),
+    };
+    let blob8 = import_fixture(FIXTURE, Quant::Int8);
+    let m8 = model(&blob8).unwrap();
+    let pcm_run = |features: &[&str]| run_on_device(&blob8, &[], &[], &pcm, features, s.pose);
+    let run8 = pcm_run(&[]);
+    let frames = 1 + pcm.len() / m8.mel_config().hop;
+    assert_eq!(
+        run8.poses.len(),
+        frames,
+        "one pose per 50 ms of audio after finish"
+    );
+    let mut scalar8 = m8.clone();
+    scalar8.set_kernels(stylegestures_runtime::Kernels::SCALAR);
+    let host8 = stylegestures::synthesis::synth_audio(&scalar8, &audio, 0, 1.0).unwrap();
+    let dev8 = run8.standardised();
+    let vs_host8 = max_abs_diff(&dev8, &host8.standardised);
+    eprintln!("cortex-m-test: int8 PCM device vs host scalar: max abs diff {vs_host8:.3e}");
+    assert!(
+        vs_host8 <= 1e-6,
+        "int8 PCM device vs host scalar {vs_host8}"
+    );
+    let host32 = stylegestures::synthesis::synth_audio(&m, &audio, 0, 1.0).unwrap();
+    let sd = std_dev(&host32.standardised);
+    let vs_f32 = max_abs_diff(&dev8, &host32.standardised);
+    eprintln!(
+        "cortex-m-test: int8 PCM device vs host f32: max abs diff {vs_f32:.3e} ({:.2}% of std {sd:.3}; budget 5%)",
+        100.0 * vs_f32 / sd
+    );
+    assert!(
+        vs_f32 <= 0.05 * sd,
+        "int8 device vs f32 host {vs_f32} > 5% of {sd}"
+    );
+
+    // (3) The same with the `fast-math` feature (the cells' approximate sigmoid and tanh,
+    // within 2.4e-7 of libm; a 1-in-4095 step of an int8 activation can then round the other
+    // way, so it is held to the int8 budget, not to bits), against the host's f32 synthesis.
+    let fast = pcm_run(&["fast-math"]);
+    let dev_fast = fast.standardised();
+    let fast_vs_f32 = max_abs_diff(&dev_fast, &host32.standardised);
+    let fast_vs_libm = max_abs_diff(&dev_fast, &dev8);
+    eprintln!(
+        "cortex-m-test: int8 PCM fast-math device vs host f32: max abs diff {fast_vs_f32:.3e} ({:.2}% of std); vs the device with libm {fast_vs_libm:.3e}",
+        100.0 * fast_vs_f32 / sd
+    );
+    assert!(
+        fast_vs_f32 <= 0.05 * sd,
+        "fast-math int8 device vs f32 host {fast_vs_f32} > 5% of {sd}"
+    );
+    eprintln!(
+        "cortex-m-test: instructions per generated frame (median, emulated M4F): f32 from control {:.0}; int8 from PCM (front end included) {:.0}, with fast-math {:.0}; arena {} bytes",
+        f32_instructions,
+        run8.median_instructions(),
+        fast.median_instructions(),
+        4 * m8.arena_len()
+    );
 }

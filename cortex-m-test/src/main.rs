@@ -4,10 +4,16 @@
 //! Inputs, baked in at build time from `data/` (written by the host test):
 //! - `model.sgw`: the weight blob, read zero-copy from flash;
 //! - `control.f32`: N x C standardised control frames, little-endian f32;
-//! - `latents.f32`: one D-vector per generated frame, little-endian f32.
+//! - `latents.f32`: one D-vector per generated frame, little-endian f32;
+//! - `pcm.f32`: mono PCM at the model's rate. When it is not empty the firmware synthesises
+//!   from it instead (`push_pcm` in chunks of 333 samples, then `finish`; latents sampled
+//!   with seed 0) and ignores the control frames and latents.
 //!
 //! Output, one line each:
 //! - `INFO ...` (sizes, arena use; informational),
+//! - `TICKS <calibration> <per-frame...>`: SysTick ticks (core clock) of a 100 000-iteration
+//!   `asm::delay` loop, then of each push that generated a pose; under `qemu -icount`, ticks
+//!   count instructions, so the host converts with the calibration loop,
 //! - `POSE <index> <generated 0|1> <D hex words>`: the standardised pose, each value as the
 //!   8 hex digits of its f32 bits,
 //! - `DONE <poses>`, then a successful semihosting exit; or `ERROR <message>` and a failing
@@ -24,6 +30,23 @@ use stylegestures_runtime::{Model, PoseFrame, Synthesizer};
 static MODEL: &[u8] = include_bytes!("../data/model.sgw");
 static CONTROL: &[u8] = include_bytes!("../data/control.f32");
 static LATENTS: &[u8] = include_bytes!("../data/latents.f32");
+static PCM: &[u8] = include_bytes!("../data/pcm.f32");
+
+/// Most generated frames whose ticks are reported.
+const MAX_TIMED: usize = 128;
+
+/// SysTick as a free-running 24-bit down-counter on the core clock.
+fn start_systick(syst: &mut cortex_m::peripheral::SYST) {
+    syst.set_clock_source(cortex_m::peripheral::syst::SystClkSource::Core);
+    syst.set_reload(0x00FF_FFFF);
+    syst.clear_current();
+    syst.enable_counter();
+}
+
+/// Ticks since `since` (a down-counter reading), modulo 2^24.
+fn ticks_since(since: u32) -> u32 {
+    since.wrapping_sub(cortex_m::peripheral::SYST::get_current()) & 0x00FF_FFFF
+}
 
 /// f32 values reserved for the synthesizer's arena (in .bss: 256 KiB of the 4 MiB RAM;
 /// small_gru needs about 13 k values).
@@ -89,6 +112,73 @@ fn f32_at(bytes: &[u8], i: usize) -> f32 {
     f32::from_le_bytes([b[0], b[1], b[2], b[3]])
 }
 
+/// A pose kept during a timed push and printed after it, so that formatting and semihosting
+/// are not counted.
+struct Stash {
+    index: u64,
+    generated: bool,
+    len: usize,
+    values: [f32; MAX_DIM],
+    full: bool,
+    /// More than one pose in one push (not expected: each push makes at most one).
+    overflow: bool,
+}
+
+impl Stash {
+    const fn new() -> Self {
+        Stash {
+            index: 0,
+            generated: false,
+            len: 0,
+            values: [0.0; MAX_DIM],
+            full: false,
+            overflow: false,
+        }
+    }
+
+    fn keep(&mut self, p: &PoseFrame<'_>) {
+        if self.full {
+            self.overflow = true;
+            return;
+        }
+        let n = p.standardised.len().min(MAX_DIM);
+        self.values[..n].copy_from_slice(&p.standardised[..n]);
+        self.len = n;
+        self.index = p.index;
+        self.generated = p.generated;
+        self.full = true;
+    }
+}
+
+/// `POSE <index> <generated> <hex values>`; false if the line overflowed.
+fn write_pose(
+    out: &mut hio::HostStream,
+    line: &mut Line,
+    index: u64,
+    generated: bool,
+    values: &[f32],
+) -> bool {
+    line.clear();
+    let mut ok = write!(line, "POSE {} {}", index, generated as u8).is_ok();
+    for v in values {
+        ok &= write!(line, " {:08x}", v.to_bits()).is_ok();
+    }
+    ok &= line.write_str("\n").is_ok();
+    emit(out, line);
+    ok
+}
+
+/// `TICKS <calibration> <t0> <t1> ...`
+fn report_ticks(out: &mut hio::HostStream, calibration: u32, ticks: &[u32]) {
+    let mut line = Line::new();
+    let _ = write!(line, "TICKS {calibration}");
+    for t in ticks {
+        let _ = write!(line, " {t}");
+    }
+    let _ = line.write_str("\n");
+    emit(out, &line);
+}
+
 #[entry]
 fn main() -> ! {
     let mut out = match hio::hstdout() {
@@ -129,6 +219,15 @@ fn main() -> ! {
         );
     }
 
+    let Some(mut core) = cortex_m::Peripherals::take() else {
+        fail(&mut out, format_args!("core peripherals already taken"))
+    };
+    start_systick(&mut core.SYST);
+    // Calibration: asm::delay(n) runs a known number of instructions per iteration.
+    let t = cortex_m::peripheral::SYST::get_current();
+    cortex_m::asm::delay(100_000);
+    let calibration = ticks_since(t);
+
     let mut line = Line::new();
     // cortex-m-rt enables the FPU (CP10/CP11 full access) before `main` on -eabihf targets.
     // SAFETY: a plain read of the architectural CPACR register.
@@ -161,6 +260,73 @@ fn main() -> ! {
         Err(e) => fail(&mut out, format_args!("Synthesizer::new: {e}")),
     };
 
+    let mut ticks = [0u32; MAX_TIMED];
+    let mut timed = 0usize;
+    let mut record = |dt: u32, generated: bool| {
+        if generated && timed < MAX_TIMED {
+            ticks[timed] = dt;
+            timed += 1;
+        }
+    };
+    if !PCM.is_empty() {
+        if !PCM.len().is_multiple_of(4) {
+            fail(&mut out, format_args!("pcm.f32 is not whole f32 samples"));
+        }
+        let n = PCM.len() / 4;
+        let mut chunk = [0f32; 333];
+        let mut poses = 0u64;
+        let mut bad_line = false;
+        let mut start = 0;
+        while start < n {
+            let len = (n - start).min(chunk.len());
+            for (k, v) in chunk[..len].iter_mut().enumerate() {
+                *v = f32_at(PCM, start + k);
+            }
+            let mut stash = Stash::new();
+            let t = cortex_m::peripheral::SYST::get_current();
+            let r = synth.push_pcm(&chunk[..len], &mut |p: PoseFrame<'_>| stash.keep(&p));
+            record(ticks_since(t), stash.full && stash.generated);
+            if let Err(e) = r {
+                fail(&mut out, format_args!("PCM at sample {start}: {e}"));
+            }
+            if stash.overflow {
+                fail(
+                    &mut out,
+                    format_args!("more than one pose from one PCM push"),
+                );
+            }
+            if stash.full {
+                bad_line |= !write_pose(
+                    &mut out,
+                    &mut line,
+                    stash.index,
+                    stash.generated,
+                    &stash.values[..stash.len],
+                );
+                poses += 1;
+            }
+            start += len;
+        }
+        let r = synth.finish(&mut |p: PoseFrame<'_>| {
+            bad_line |= !write_pose(&mut out, &mut line, p.index, p.generated, p.standardised);
+            poses += 1;
+        });
+        if let Err(e) = r {
+            fail(&mut out, format_args!("finish: {e}"));
+        }
+        if bad_line {
+            fail(&mut out, format_args!("a POSE line overflowed its buffer"));
+        }
+        report_ticks(&mut out, calibration, &ticks[..timed]);
+        line.clear();
+        let _ = writeln!(line, "DONE {poses}");
+        emit(&mut out, &line);
+        debug::exit(debug::EXIT_SUCCESS);
+        loop {
+            cortex_m::asm::bkpt();
+        }
+    }
+
     let mut frame = [0f32; MAX_DIM];
     let mut z = [0f32; MAX_DIM];
     let zero = [0f32; MAX_DIM];
@@ -187,19 +353,30 @@ fn main() -> ! {
         } else {
             &zero[..d]
         };
-        let r = synth.push_control_with_latent(&frame[..c], latent, &mut |p: PoseFrame<'_>| {
-            line.clear();
-            let mut ok = write!(line, "POSE {} {}", p.index, p.generated as u8).is_ok();
-            for v in p.standardised {
-                ok &= write!(line, " {:08x}", v.to_bits()).is_ok();
-            }
-            ok &= line.write_str("\n").is_ok();
-            bad_line |= !ok;
-            emit(&mut out, &line);
-            poses += 1;
-        });
+        let generates = synth.next_consumes_latent();
+        let mut stash = Stash::new();
+        let t = cortex_m::peripheral::SYST::get_current();
+        let r = synth
+            .push_control_with_latent(&frame[..c], latent, &mut |p: PoseFrame<'_>| stash.keep(&p));
+        record(ticks_since(t), generates);
         if let Err(e) = r {
             fail(&mut out, format_args!("control frame {i}: {e}"));
+        }
+        if stash.overflow {
+            fail(
+                &mut out,
+                format_args!("more than one pose from one control frame"),
+            );
+        }
+        if stash.full {
+            bad_line |= !write_pose(
+                &mut out,
+                &mut line,
+                stash.index,
+                stash.generated,
+                &stash.values[..stash.len],
+            );
+            poses += 1;
         }
         if bad_line {
             fail(&mut out, format_args!("a POSE line overflowed its buffer"));
@@ -208,6 +385,7 @@ fn main() -> ! {
     if used != latents {
         fail(&mut out, format_args!("used {used} of {latents} latents"));
     }
+    report_ticks(&mut out, calibration, &ticks[..timed]);
     line.clear();
     let _ = writeln!(line, "DONE {poses}");
     emit(&mut out, &line);

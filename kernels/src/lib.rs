@@ -337,6 +337,7 @@ pub(crate) fn int_rows(
 /// the same order as [`int_rows`], so the results are the same bits.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) fn int_rows4(
     values: &[u8],
     scales: &[u8],
