@@ -3,7 +3,7 @@
 
 use anyhow::{anyhow, bail, Context, Result};
 use std::path::Path;
-use stylegestures_runtime::frontend::{MelConfig, MelFrontend};
+use stylegestures_runtime::frontend::{MelConfig, MelFrontend, MAX_SAMPLE};
 
 /// Mono audio, samples nominally in [-1, 1).
 #[derive(Debug, Clone, PartialEq)]
@@ -59,6 +59,12 @@ pub fn parse_wav(bytes: &[u8]) -> Result<Audio> {
     }
     if let Some(i) = interleaved.iter().position(|x| !x.is_finite()) {
         bail!("sample {i} is not a finite number (NaN or infinity)");
+    }
+    if let Some(i) = interleaved.iter().position(|x| x.abs() > MAX_SAMPLE) {
+        bail!(
+            "sample {i} is {:e}: float samples must be within +-1e6 (nominally +-1)",
+            interleaved[i]
+        );
     }
     Ok(Audio {
         sample_rate: spec.sample_rate,

@@ -56,13 +56,14 @@ fn huge_pcm_samples_are_an_error_not_infinite_features() {
 }
 
 #[test]
-fn float_wav_with_huge_samples_is_an_error() {
-    // wav_resample's crash input: a float WAV whose samples overflow the power spectrum.
-    let audio = stylegestures::audio::parse_wav(&fixture("wav_huge_float_samples.wav")).unwrap();
-    let cfg = stylegestures::features::stylegestures_mel_config(
-        16000,
-        stylegestures_weights::PadMode::Constant,
-    )
-    .unwrap();
-    assert!(stylegestures::audio::log_mel(&audio, &cfg).is_err());
+fn float_wavs_with_huge_samples_are_refused() {
+    // wav_resample's crash inputs: float WAVs whose samples overflowed the power spectrum,
+    // and (near f32::MAX) the resampler's sums.
+    for name in ["wav_huge_float_samples.wav", "wav_overflowing_resample.wav"] {
+        let err = stylegestures::audio::parse_wav(&fixture(name)).unwrap_err();
+        assert!(
+            err.to_string().contains("must be within +-1e6"),
+            "{name}: {err}"
+        );
+    }
 }

@@ -23,6 +23,8 @@ fn exercise(bytes: &[u8]) {
     for _ in 0..(model.sizes().window + 1).min(64) {
         let _ = synth.push_control(&frame, &mut sink);
     }
+    // A stream takes control frames or PCM: start a PCM one.
+    synth.reset();
     let _ = synth.push_pcm(&[0.1; 300], &mut sink);
     let _ = synth.finish(&mut sink);
 }

@@ -170,7 +170,21 @@ impl<'m, 'a> Core<'m, 'a> {
 pub struct Synthesizer<'m, 'a> {
     core: Core<'m, 'a>,
     frontend: MelFrontend<'a>,
-    pcm_pushed: bool,
+    stream: Stream,
+}
+
+/// Where a synthesizer is in its life: a stream takes either control frames or PCM, ends
+/// with [`Synthesizer::finish`], and after that (or after an error) takes nothing until
+/// [`Synthesizer::reset`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stream {
+    /// Nothing pushed since the last reset.
+    Fresh,
+    Control,
+    Pcm,
+    Finished,
+    /// A push or finish failed part-way: the recurrent state is not to be trusted.
+    Failed,
 }
 
 impl<'m, 'a> Synthesizer<'m, 'a> {
@@ -222,7 +236,7 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
         Ok(Synthesizer {
             core,
             frontend,
-            pcm_pushed: false,
+            stream: Stream::Fresh,
         })
     }
 
@@ -245,7 +259,37 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
     pub fn reset(&mut self) {
         self.core.reset();
         self.frontend.reset();
-        self.pcm_pushed = false;
+        self.stream = Stream::Fresh;
+    }
+
+    /// Enters (or continues) a stream of `kind`, refusing what the stream's state does not
+    /// allow.
+    fn enter(&mut self, kind: Stream) -> Result<()> {
+        match self.stream {
+            Stream::Fresh => {
+                self.stream = kind;
+                Ok(())
+            }
+            s if s == kind => Ok(()),
+            Stream::Finished => Err(Error::BadConfig("push after finish: call reset first")),
+            Stream::Failed => Err(Error::BadConfig(
+                "push after a failed push or finish: call reset first",
+            )),
+            _ => Err(Error::BadConfig(
+                "a stream takes control frames or PCM, not both: call reset to switch",
+            )),
+        }
+    }
+
+    /// The outcome of pushing one control frame: input refused as a whole (wrong length, not
+    /// finite) leaves the stream as it was; any other error happened part-way.
+    fn settle(&mut self, r: Result<()>) -> Result<()> {
+        if let Err(e) = r {
+            if !matches!(e, Error::WrongLength { .. } | Error::NonFinite) {
+                self.stream = Stream::Failed;
+            }
+        }
+        r
     }
 
     /// Control frames received so far.
@@ -265,7 +309,9 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
         frame: &[f32],
         sink: &mut impl FnMut(PoseFrame<'_>),
     ) -> Result<()> {
-        self.core.push_frame(frame, None, sink)
+        self.enter(Stream::Control)?;
+        let r = self.core.push_frame(frame, None, sink);
+        self.settle(r)
     }
 
     /// As [`push_control`](Self::push_control), with the latent for the generated frame
@@ -276,7 +322,9 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
         latent: &[f32],
         sink: &mut impl FnMut(PoseFrame<'_>),
     ) -> Result<()> {
-        self.core.push_frame(frame, Some(latent), sink)
+        self.enter(Stream::Control)?;
+        let r = self.core.push_frame(frame, Some(latent), sink);
+        self.settle(r)
     }
 
     /// Pushes mono PCM samples in [-1, 1) at the model's sample rate.
@@ -286,21 +334,49 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
         sink: &mut impl FnMut(PoseFrame<'_>),
     ) -> Result<()> {
         self.check_audio_model()?;
-        self.pcm_pushed = true;
+        self.enter(Stream::Pcm)?;
         let core = &mut self.core;
         let mut failed = None;
+        // The front end checks all samples before it takes any: its errors refuse the
+        // input as a whole; a failure of the flow happens part-way.
         self.frontend.push(samples, &mut |mel| {
             if failed.is_none() {
                 failed = Self::push_mel(core, mel, sink).err();
             }
         })?;
-        failed.map_or(Ok(()), Err)
+        match failed {
+            Some(e) => {
+                self.stream = Stream::Failed;
+                Err(e)
+            }
+            None => Ok(()),
+        }
     }
 
     /// Ends the input: drains the audio front end (if PCM was pushed) and pads with F
-    /// frames of silence, so every input frame has its pose.
+    /// frames of silence, so every input frame has its pose. Calling it again does nothing;
+    /// pushing after it is an error until [`reset`](Self::reset).
     pub fn finish(&mut self, sink: &mut impl FnMut(PoseFrame<'_>)) -> Result<()> {
-        if self.pcm_pushed {
+        match self.stream {
+            Stream::Finished => return Ok(()),
+            Stream::Failed => {
+                return Err(Error::BadConfig(
+                    "finish after a failed push: call reset first",
+                ))
+            }
+            _ => {}
+        }
+        let r = self.drain_and_pad(sink);
+        self.stream = if r.is_ok() {
+            Stream::Finished
+        } else {
+            Stream::Failed
+        };
+        r
+    }
+
+    fn drain_and_pad(&mut self, sink: &mut impl FnMut(PoseFrame<'_>)) -> Result<()> {
+        if self.stream == Stream::Pcm {
             let core = &mut self.core;
             let mut failed = None;
             self.frontend.finish(&mut |mel| {
