@@ -52,6 +52,79 @@ impl FlowParams {
     pub fn layers(&self) -> usize {
         self.steps.first().map_or(0, |s| s.layers.len())
     }
+
+    /// Checks that every tensor has the length the dimensions require and every permutation
+    /// is one, so that a flow read from a file cannot make later code index out of range.
+    pub fn check_shapes(&self) -> anyhow::Result<()> {
+        use anyhow::{bail, ensure};
+        let d = self.pose_dim;
+        ensure!(d >= 2, "pose_dim {d}: need at least 2");
+        ensure!(self.control_dim >= 1, "control_dim must be at least 1");
+        ensure!(self.seqlen >= 1, "seqlen must be at least 1");
+        ensure!(self.hidden >= 1, "hidden must be at least 1");
+        ensure!(!self.steps.is_empty(), "a flow needs at least one step");
+        let gates = self.hidden
+            * match self.cell {
+                CellType::Lstm => 4,
+                CellType::Gru => 3,
+            };
+        let (z1, z2) = (d / 2, d - d / 2);
+        let first_in = z1
+            .checked_add(self.cond_dim())
+            .ok_or_else(|| anyhow::anyhow!("conditioning size overflows"))?;
+        let layers = self.layers();
+        ensure!(
+            layers >= 1,
+            "a coupling network needs at least one RNN layer"
+        );
+        let check = |k: usize, name: &str, got: usize, want: usize| -> anyhow::Result<()> {
+            if got != want {
+                bail!("step {k}: {name} has {got} values, the dimensions need {want}");
+            }
+            Ok(())
+        };
+        for (k, st) in self.steps.iter().enumerate() {
+            ensure!(
+                st.layers.len() == layers,
+                "step {k}: {} RNN layers, step 0 has {layers}",
+                st.layers.len()
+            );
+            for (name, v) in [
+                ("actnorm_bias", &st.actnorm_bias),
+                ("actnorm_logs", &st.actnorm_logs),
+                ("sign_s", &st.sign_s),
+                ("log_s", &st.log_s),
+            ] {
+                check(k, name, v.len(), d)?;
+            }
+            check(k, "perm", st.perm.len(), d)?;
+            let mut seen = vec![false; d];
+            for &j in &st.perm {
+                ensure!(
+                    j < d && !seen[j],
+                    "step {k}: perm is not a permutation of 0..{d}"
+                );
+                seen[j] = true;
+            }
+            check(k, "l", st.l.len(), d * d)?;
+            check(k, "u", st.u.len(), d * d)?;
+            for (i, l) in st.layers.iter().enumerate() {
+                let input = if i == 0 { first_in } else { self.hidden };
+                check(k, &format!("rnn{i}.w_ih"), l.w_ih.len(), gates * input)?;
+                check(
+                    k,
+                    &format!("rnn{i}.w_hh"),
+                    l.w_hh.len(),
+                    gates * self.hidden,
+                )?;
+                check(k, &format!("rnn{i}.b_ih"), l.b_ih.len(), gates)?;
+                check(k, &format!("rnn{i}.b_hh"), l.b_hh.len(), gates)?;
+            }
+            check(k, "out_w", st.out_w.len(), 2 * z2 * self.hidden)?;
+            check(k, "out_b", st.out_b.len(), 2 * z2)?;
+        }
+        Ok(())
+    }
 }
 
 /// Row-major `n x n` f64 matrices for the exact folding done at export.

@@ -225,6 +225,15 @@ fn nll_of(model: &Path, input: &stylegestures::likelihood::NllInputs) -> Result<
     let (x, cond, b, t) = (&input.x, &input.cond, input.batch, input.frames);
     if stylegestures::handoff::is_training_run(model) {
         let (params, _) = train::load_run_params(model)?;
+        // The training model asserts its shapes: check them here, with an error.
+        let (d, c) = (params.pose_dim, params.cond_dim());
+        anyhow::ensure!(
+            x.len() == b * d * t && cond.len() == b * c * t,
+            "{}: this model needs X as B x {d} x T and COND as B x {c} x T (got {} and {} values for B {b}, T {t})",
+            model.display(),
+            x.len(),
+            cond.len()
+        );
         return Ok(train::nll_of_params(&params, x, cond, b, t));
     }
     let bytes = stylegestures::synthesis::load_model_bytes(Some(model))?;

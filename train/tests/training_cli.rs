@@ -139,6 +139,73 @@ fn demo_data_train_export_synth() {
     for (a, bb) in from_ckpt.iter().zip(&from_blob) {
         assert!(((a - bb) / bb).abs() < 1e-4, "checkpoint {a} vs blob {bb}");
     }
+    // X of the wrong pose width: an error naming the shapes, from both kinds of model.
+    let x44: Vec<f32> = vec![0.1; b * 44 * t];
+    write_npy(&xp, &[b, 44, t], &x44).unwrap();
+    for m in [&run, &blob] {
+        let out = exe()
+            .arg("nll")
+            .arg("--model")
+            .arg(m)
+            .arg("--x")
+            .arg(&xp)
+            .arg("--cond")
+            .arg(&cp)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{}: {err}", m.display());
+        assert!(
+            !err.contains("panicked") && err.contains("45"),
+            "{}: {err}",
+            m.display()
+        );
+    }
+
+    // A damaged checkpoint is an error, never a panic: sizes from the file are checked before
+    // any arithmetic on them, and tensors against the dimensions.
+    let ckpt = std::fs::read(run.join("checkpoint.sgtrain")).unwrap();
+    use stylegestures_train::train::checkpoint::Checkpoint;
+    Checkpoint::from_bytes(&ckpt).expect("the real one reads");
+    let mut huge = ckpt.clone();
+    huge[8..16].copy_from_slice(&u64::MAX.to_le_bytes());
+    let e = Checkpoint::from_bytes(&huge)
+        .err()
+        .expect("a header length past the end");
+    assert!(format!("{e:#}").contains("truncated"), "{e:#}");
+    for n in (0..ckpt.len()).step_by(ckpt.len() / 40 + 1) {
+        assert!(
+            Checkpoint::from_bytes(&ckpt[..n]).is_err(),
+            "cut to {n} bytes"
+        );
+    }
+    // The header's JSON rewritten: a tensor length near usize::MAX, and a hidden size that the
+    // tensors do not have.
+    let hlen = u64::from_le_bytes(ckpt[8..16].try_into().unwrap()) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&ckpt[16..16 + hlen]).unwrap();
+    let rewrite = |edit: &dyn Fn(&mut serde_json::Value)| -> Vec<u8> {
+        let mut h = header.clone();
+        edit(&mut h);
+        let text = serde_json::to_vec(&h).unwrap();
+        let mut out = ckpt[..8].to_vec();
+        out.extend_from_slice(&(text.len() as u64).to_le_bytes());
+        out.extend_from_slice(&text);
+        out.extend_from_slice(&ckpt[16 + hlen..]);
+        out
+    };
+    let long = rewrite(&|h| h["tensors"][0][1] = serde_json::json!(u64::MAX / 2));
+    let e = Checkpoint::from_bytes(&long)
+        .err()
+        .expect("a tensor longer than the file");
+    assert!(format!("{e:#}").contains("truncated (tensor"), "{e:#}");
+    let wider = rewrite(&|h| h["hidden"] = serde_json::json!(9));
+    let e = Checkpoint::from_bytes(&wider)
+        .err()
+        .expect("tensors of another hidden size");
+    assert!(
+        format!("{e:#}").contains("do not match its dimensions"),
+        "{e:#}"
+    );
 
     // heldout-nll with its defaults is the (masked) validation nll the run logged at its last
     // step, with --pose-dropout 0 the clean one; another seed gives other masks, reproducibly.

@@ -159,15 +159,23 @@ impl Checkpoint {
             b.len() >= 16 && &b[..8] == MAGIC,
             "not a stylegestures training checkpoint"
         );
-        let hlen = u64::from_le_bytes(b[8..16].try_into().unwrap()) as usize;
-        ensure!(b.len() >= 16 + hlen, "checkpoint truncated (header)");
+        let hlen = u64::from_le_bytes([b[8], b[9], b[10], b[11], b[12], b[13], b[14], b[15]]);
+        // Sizes from the file are checked before any arithmetic on them.
+        let header_end = usize::try_from(hlen)
+            .ok()
+            .and_then(|n| n.checked_add(16))
+            .filter(|&end| end <= b.len())
+            .context("checkpoint truncated (header)")?;
         let h: Header =
-            serde_json::from_slice(&b[16..16 + hlen]).context("bad checkpoint header")?;
-        let mut pos = 16 + hlen;
+            serde_json::from_slice(&b[16..header_end]).context("bad checkpoint header")?;
+        let mut pos = header_end;
         let mut map = std::collections::HashMap::new();
         for (name, len) in &h.tensors {
-            let end = pos + len * 4;
-            ensure!(b.len() >= end, "checkpoint truncated (tensor {name})");
+            let end = len
+                .checked_mul(4)
+                .and_then(|n| n.checked_add(pos))
+                .filter(|&end| end <= b.len())
+                .with_context(|| format!("checkpoint truncated (tensor {name})"))?;
             let v: Vec<f32> = b[pos..end]
                 .chunks_exact(4)
                 .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
@@ -176,7 +184,7 @@ impl Checkpoint {
             pos = end;
         }
         ensure!(
-            b.len() == pos + h.optimizer_bytes,
+            pos.checked_add(h.optimizer_bytes) == Some(b.len()),
             "checkpoint size does not match its header"
         );
         let optimizer = b[pos..].to_vec();
@@ -213,7 +221,7 @@ impl Checkpoint {
             "gru" => CellType::Gru,
             c => bail!("checkpoint has an unknown cell type `{c}`"),
         };
-        Ok(Checkpoint {
+        let checkpoint = Checkpoint {
             step: h.step,
             rng: (h.rng_state, h.rng_inc),
             config: h.config,
@@ -235,7 +243,12 @@ impl Checkpoint {
                 steps,
             },
             optimizer,
-        })
+        };
+        checkpoint
+            .params
+            .check_shapes()
+            .context("checkpoint tensors do not match its dimensions")?;
+        Ok(checkpoint)
     }
 
     pub fn save(&self, path: &Path) -> Result<()> {
