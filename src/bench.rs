@@ -86,6 +86,7 @@ pub fn random_flow(preset: Preset, seed: u64) -> FlowParams {
         hidden,
         cell: CellType::Lstm,
         prior: Prior::Normal,
+        coupling: stylegestures_weights::CouplingScale::Sigmoid,
         steps,
     }
 }

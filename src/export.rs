@@ -294,6 +294,7 @@ pub fn build_blob(p: &FlowParams, meta: &BlobMeta, quant: Quant) -> Result<Vec<u
         synthesis: sw::SynthesisDefaults {
             temperature: meta.default_temperature,
         },
+        coupling: p.coupling,
     };
     Ok(blob.to_vec()?)
 }

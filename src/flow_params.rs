@@ -1,7 +1,18 @@
 //! The parameters of a StyleGestures flow in plain f32 vectors, independent of where they
 //! came from (a PyTorch checkpoint or our own training) and of the blob.
 
-use stylegestures_weights::{CellType, Prior};
+use stylegestures_weights::{CellType, CouplingScale, Prior};
+
+/// A coupling's scale from its network's output `h` (see [`CouplingScale`]), in f64.
+pub fn coupling_scale(kind: CouplingScale, h: f64) -> f64 {
+    match kind {
+        CouplingScale::Sigmoid => 1.0 / (1.0 + (-(h + 2.0)).exp()) + 1e-6,
+        CouplingScale::Exp { bound } => {
+            let b = bound as f64;
+            (b * (h / b).tanh()).exp()
+        }
+    }
+}
 
 /// One RNN layer, PyTorch layout: `w_ih` `[gates*H, in]`, `w_hh` `[gates*H, H]`, row-major.
 #[derive(Debug, Clone, PartialEq)]
@@ -41,6 +52,8 @@ pub struct FlowParams {
     pub hidden: usize,
     pub cell: CellType,
     pub prior: Prior,
+    /// How the couplings make their scale (the reference's sigmoid unless trained otherwise).
+    pub coupling: CouplingScale,
     pub steps: Vec<StepParams>,
 }
 

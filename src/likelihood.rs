@@ -72,12 +72,53 @@ pub fn nll(
     batch: usize,
     frames: usize,
 ) -> Result<Vec<f64>> {
+    let d = model.sizes().pose as f64;
+    let prior = model.blob().dims.prior;
+    Ok(forward(model, x, cond, batch, frames)?
+        .into_iter()
+        .map(|(z, logdet)| {
+            let logp: f64 = match prior {
+                Prior::Normal => z
+                    .iter()
+                    .flatten()
+                    .map(|v| -0.5 * (v * v + (2.0 * std::f64::consts::PI).ln()))
+                    .sum(),
+                Prior::StudentT { df } => {
+                    let df = df as f64;
+                    let c = libm::lgamma((df + d) / 2.0)
+                        - libm::lgamma(df / 2.0)
+                        - d / 2.0 * (std::f64::consts::PI * df).ln();
+                    z.iter()
+                        .map(|zt| {
+                            c - 0.5
+                                * (df + d)
+                                * (1.0 + zt.iter().map(|v| v * v).sum::<f64>() / df).ln()
+                        })
+                        .sum()
+                }
+            };
+            -(logdet + logp) / (std::f64::consts::LN_2 * frames as f64)
+        })
+        .collect())
+}
+
+/// The flow's forward direction in f64: per sequence, the latent of every frame (`z[t][c]`)
+/// and the total log-determinant. Inputs as for [`nll`].
+#[allow(clippy::type_complexity)]
+pub fn forward(
+    model: &Model<'_>,
+    x: &[f32],
+    cond: &[f32],
+    batch: usize,
+    frames: usize,
+) -> Result<Vec<(Vec<Vec<f64>>, f64)>> {
     let s = *model.sizes();
     let (d, nc, h) = (s.pose, s.cond, s.hidden);
     if x.len() != batch * d * frames || cond.len() != batch * nc * frames {
         bail!("x must be {batch} x {d} x {frames} and cond {batch} x {nc} x {frames}");
     }
     let blob = model.blob();
+    let coupling = blob.coupling;
     let cell = s.cell;
     let per_state = if cell == CellType::Lstm { 2 * h } else { h };
     struct StepW {
@@ -152,34 +193,16 @@ pub fn nll(
                 matvec(&st.out_w, top, &mut hbuf);
                 for c in 0..s.z2 {
                     let shift = hbuf[2 * c] + st.out_b[2 * c];
-                    let scale = sigmoid(hbuf[2 * c + 1] + st.out_b[2 * c + 1] + 2.0) + 1e-6;
+                    let scale = crate::flow_params::coupling_scale(
+                        coupling,
+                        hbuf[2 * c + 1] + st.out_b[2 * c + 1],
+                    );
                     z[t][s.z1 + c] = (z[t][s.z1 + c] + shift) * scale;
                     logdet += scale.ln();
                 }
             }
         }
-        let dd = d as f64;
-        let logp: f64 = match blob.dims.prior {
-            Prior::Normal => z
-                .iter()
-                .flatten()
-                .map(|v| -0.5 * (v * v + (2.0 * std::f64::consts::PI).ln()))
-                .sum(),
-            Prior::StudentT { df } => {
-                let df = df as f64;
-                let c = libm::lgamma((df + dd) / 2.0)
-                    - libm::lgamma(df / 2.0)
-                    - dd / 2.0 * (std::f64::consts::PI * df).ln();
-                z.iter()
-                    .map(|zt| {
-                        c - 0.5
-                            * (df + dd)
-                            * (1.0 + zt.iter().map(|v| v * v).sum::<f64>() / df).ln()
-                    })
-                    .sum()
-            }
-        };
-        out.push(-(logdet + logp) / (std::f64::consts::LN_2 * frames as f64));
+        out.push((z, logdet));
     }
     Ok(out)
 }

@@ -117,6 +117,8 @@ pub fn flow_from_state_dict(get: &Lookup<'_>, layout: TorchLayout) -> Result<Flo
         hidden: h,
         cell: layout.cell,
         prior: layout.prior,
+        // The original code's coupling.
+        coupling: stylegestures_weights::CouplingScale::Sigmoid,
         steps,
     })
 }

@@ -8,7 +8,7 @@ use libfuzzer_sys::fuzz_target;
 use stylegestures::export::{build_blob, BlobMeta, Quant};
 use stylegestures::flow_params::{FlowParams, RnnParams, StepParams};
 use stylegestures_runtime::{Model, PoseFrame, Synthesizer};
-use stylegestures_weights::{CellType, PadMode, Prior};
+use stylegestures_weights::{CellType, CouplingScale, PadMode, Prior};
 
 /// `n` values: mostly small, with the fuzzer's own floats (huge, tiny, NaN) mixed in.
 fn values(u: &mut Unstructured<'_>, n: usize, scale: f32) -> Result<Vec<f32>> {
@@ -41,6 +41,11 @@ fn flow(u: &mut Unstructured<'_>) -> Result<(FlowParams, Quant)> {
         Prior::Normal
     };
     let quant = [Quant::F32, Quant::F16, Quant::Int8][u.int_in_range(0..=2usize)?];
+    let coupling = if u.arbitrary()? {
+        CouplingScale::Exp { bound: u.int_in_range(1..=10u8)? as f32 * 0.5 }
+    } else {
+        CouplingScale::Sigmoid
+    };
     let scale = [1.0f32, 0.1, 10.0, 1e4][u.int_in_range(0..=3usize)?];
     let (z1, z2) = (pose_dim / 2, pose_dim - pose_dim / 2);
     let cond = seqlen * pose_dim + (seqlen + 1 + lookahead) * control_dim;
@@ -75,7 +80,7 @@ fn flow(u: &mut Unstructured<'_>) -> Result<(FlowParams, Quant)> {
         });
     }
     Ok((
-        FlowParams { pose_dim, control_dim, seqlen, lookahead, hidden, cell, prior, steps },
+        FlowParams { pose_dim, control_dim, seqlen, lookahead, hidden, cell, prior, coupling, steps },
         quant,
     ))
 }

@@ -2,10 +2,10 @@
 //! inverse of the 1x1 map and ActNorm.
 
 use crate::linear::{add_vector, Linear};
-use crate::math::sigmoid;
+use crate::math::{exp, sigmoid, tanh};
 use crate::rnn::{gru_step, lstm_step};
 use crate::Result;
-use stylegestures_weights::{CellType, ModelSizes, Step};
+use stylegestures_weights::{CellType, CouplingScale, ModelSizes, Step};
 
 /// Scratch the step needs, borrowed from the synthesizer's arena.
 pub struct StepScratch<'s> {
@@ -56,6 +56,7 @@ fn coupling_net(
 /// `z <- step^-1(z)` given the conditioning already in `sc.input[z1..]`.
 pub fn reverse_step(
     step: &Step<'_>,
+    coupling: CouplingScale,
     s: &ModelSizes,
     z: &mut [f32],
     state: &mut [f32],
@@ -65,7 +66,10 @@ pub fn reverse_step(
     coupling_net(step, s, state, sc)?;
     // "cross" split: even outputs shift, odd outputs scale.
     for (zc, hc) in z[s.z1..].iter_mut().zip(sc.coupling.chunks_exact(2)) {
-        let scale = sigmoid(hc[1] + 2.0) + 1e-6;
+        let scale = match coupling {
+            CouplingScale::Sigmoid => sigmoid(hc[1] + 2.0) + 1e-6,
+            CouplingScale::Exp { bound } => exp(bound * tanh(hc[1] / bound)),
+        };
         *zc = *zc / scale - hc[0];
     }
     sc.linear.matvec(&step.inverse, z, sc.tmp, false)?;

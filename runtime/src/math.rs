@@ -7,6 +7,16 @@ pub fn sigmoid(x: f32) -> f32 {
 }
 
 #[inline]
+pub fn exp(x: f32) -> f32 {
+    libm::expf(x)
+}
+
+#[inline]
+pub fn tanh(x: f32) -> f32 {
+    libm::tanhf(x)
+}
+
+#[inline]
 pub fn ln(x: f32) -> f32 {
     libm::logf(x)
 }

@@ -153,9 +153,10 @@ impl<'m, 'a> Core<'m, 'a> {
                 scratch: self.activations,
             },
         };
+        let coupling = self.model.blob().coupling;
         for (k, step) in self.model.blob().steps.iter().enumerate().rev() {
             let state = &mut self.rnn_state[k * per_step..(k + 1) * per_step];
-            reverse_step(step, &s, self.z, state, &mut scratch)?;
+            reverse_step(step, coupling, &s, self.z, state, &mut scratch)?;
         }
         Ok(())
     }

@@ -79,3 +79,45 @@ fn params_round_trip_is_identity() {
         assert!(back == p, "{w}: autodiff round trip differs");
     }
 }
+
+#[test]
+fn exp_coupling_scale_agrees_with_the_blob_oracle() {
+    // The extension's scale exp(b tanh(h / b)): the burn model's likelihood equals the host's
+    // f64 forward direction on the exported blob (budget 1e-4, as for the reference's), and
+    // the parameters survive the round trip through the burn modules.
+    let mut p = fixture_params("small_lstm", CellType::Lstm, Prior::Normal);
+    p.coupling = stylegestures_weights::CouplingScale::Exp { bound: 2.0 };
+    let back = TrainFlow::from_params(&p, &device()).to_params();
+    assert!(
+        back == p,
+        "to_params(from_params(p)) != p with the exp scale"
+    );
+    let fx = read_npz(&dir("small_lstm").join("fixture_a_forward.npz")).expect("npz");
+    let (x, cond) = (&fx["x"], &fx["cond"]);
+    let (b, t) = (x.shape[0], x.shape[2]);
+    let ours = nll_of_params(&p, &x.data, &cond.data, b, t);
+    let meta = stylegestures::export::BlobMeta::stylegestures_default(
+        16000,
+        stylegestures_weights::PadMode::Reflect,
+        45,
+        27,
+    );
+    let blob =
+        stylegestures::export::build_blob(&p, &meta, stylegestures::export::Quant::F32).unwrap();
+    let m = stylegestures::synthesis::model(&blob).unwrap();
+    let oracle = stylegestures::likelihood::nll(&m, &x.data, &cond.data, b, t).unwrap();
+    let sigmoid = nll_of_params(
+        &fixture_params("small_lstm", CellType::Lstm, Prior::Normal),
+        &x.data,
+        &cond.data,
+        b,
+        t,
+    );
+    for ((o, r), s) in ours.iter().zip(&oracle).zip(&sigmoid) {
+        assert!(((o - r) / r).abs() <= 1e-4, "burn {o} vs oracle {r}");
+        assert!(
+            (o - s).abs() > 1e-3,
+            "the scale made no difference ({o} vs {s})"
+        );
+    }
+}

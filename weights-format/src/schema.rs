@@ -1,7 +1,7 @@
 //! The blob's structure. Field order is the wire order (postcard); any change to it is a
 //! new [`FORMAT_VERSION`]. A version adds sections after the last one, so that a reader of
 //! version N also reads every older version: version 1 ends with [`Blob::notes`]; version 2
-//! appends [`SynthesisDefaults`].
+//! appends [`SynthesisDefaults`] and the [`CouplingScale`].
 
 use crate::{crc32, Error, Result, Tensor};
 use serde::{Deserialize, Serialize};
@@ -184,6 +184,23 @@ pub struct SynthesisDefaults {
     pub temperature: f32,
 }
 
+/// How the affine couplings turn their network's output `h` into a scale (format version 2;
+/// a version-1 blob reads as [`CouplingScale::Sigmoid`]). Training: `z2 = (x2 + shift) *
+/// scale`; synthesis: `x2 = z2 / scale - shift`.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Default)]
+pub enum CouplingScale {
+    /// The reference: `sigmoid(h + 2) + 1e-6`, below 1, so in the generative direction a
+    /// coupling can only widen the distribution its input had.
+    #[default]
+    Sigmoid,
+    /// `exp(bound * tanh(h / bound))`: 1 at `h = 0`, between `e^-bound` and `e^bound`, so a
+    /// coupling can narrow as well as widen (an extension of the reference).
+    Exp { bound: f32 },
+}
+
+/// The largest bound of [`CouplingScale::Exp`].
+pub const MAX_COUPLING_BOUND: f32 = 10.0;
+
 /// The largest default temperature a blob may hold (beyond about 1.5 samples are noise).
 pub const MAX_TEMPERATURE: f32 = 4.0;
 
@@ -209,10 +226,13 @@ pub struct Blob<'a> {
     pub skeleton: Option<Skeleton<'a>>,
     /// Free text: provenance, and what is missing (e.g. "identity scalers").
     pub notes: &'a str,
-    /// Version 2's section. Not part of the derived encoding: it is (de)coded after the
-    /// version-1 fields, and only for version >= 2 (see the module docs).
+    /// Version 2's section, with [`coupling`](Self::coupling). Not part of the derived
+    /// encoding: it is (de)coded after the version-1 fields, and only for version >= 2 (see
+    /// the module docs).
     #[serde(skip)]
     pub synthesis: SynthesisDefaults,
+    #[serde(skip)]
+    pub coupling: CouplingScale,
 }
 
 impl<'a> Blob<'a> {
@@ -243,9 +263,11 @@ impl<'a> Blob<'a> {
         let (mut blob, mut rest) =
             postcard::take_from_bytes::<Blob<'a>>(body).map_err(|_| Error::Decode)?;
         if blob.version >= 2 {
-            let (synthesis, after) =
-                postcard::take_from_bytes::<SynthesisDefaults>(rest).map_err(|_| Error::Decode)?;
+            let ((synthesis, coupling), after) =
+                postcard::take_from_bytes::<(SynthesisDefaults, CouplingScale)>(rest)
+                    .map_err(|_| Error::Decode)?;
             blob.synthesis = synthesis;
+            blob.coupling = coupling;
             rest = after;
         }
         if !rest.is_empty() {
@@ -261,7 +283,8 @@ impl<'a> Blob<'a> {
         self.validate()?;
         let mut out = postcard::to_allocvec(self).map_err(|_| Error::Encode)?;
         if self.version >= 2 {
-            let section = postcard::to_allocvec(&self.synthesis).map_err(|_| Error::Encode)?;
+            let section = postcard::to_allocvec(&(self.synthesis, self.coupling))
+                .map_err(|_| Error::Encode)?;
             out.extend_from_slice(&section);
         }
         let crc = crc32(&out);

@@ -193,6 +193,18 @@ impl Blob<'_> {
                 "temperature must be finite and in 0..=4",
             ));
         }
+        if let crate::CouplingScale::Exp { bound } = self.coupling {
+            if !(bound.is_finite() && bound > 0.0 && bound <= crate::MAX_COUPLING_BOUND) {
+                return Err(Error::BadDimensions(
+                    "coupling scale bound must be finite and in (0, 10]",
+                ));
+            }
+            if self.version < 2 {
+                return Err(Error::BadDimensions(
+                    "a version-1 blob cannot hold an exp coupling scale",
+                ));
+            }
+        }
         let s = ModelSizes::from_dims(&self.dims)?;
         validate_features(&self.features, &s)?;
         let sc = &self.scalers;

@@ -221,6 +221,7 @@ impl Checkpoint {
             "gru" => CellType::Gru,
             c => bail!("checkpoint has an unknown cell type `{c}`"),
         };
+        let coupling = h.config.coupling();
         let checkpoint = Checkpoint {
             step: h.step,
             rng: (h.rng_state, h.rng_inc),
@@ -240,6 +241,7 @@ impl Checkpoint {
                 } else {
                     Prior::Normal
                 },
+                coupling,
                 steps,
             },
             optimizer,

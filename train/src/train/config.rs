@@ -63,6 +63,10 @@ pub struct TrainConfig {
     /// Multiplies the standardised speech features (folded into the exported scalers); below 1
     /// it slows the first layer's learning from the many speech inputs (see docs/training.md).
     pub control_gain: f64,
+    /// 0 (default): the reference's coupling scale `sigmoid(h + 2)`, which can only widen the
+    /// generated distribution. Above 0: `exp(b * tanh(h / b))` with this bound `b` (at most
+    /// 10), which can narrow it too (an extension of the reference; the blob records it).
+    pub coupling_bound: f64,
     // optimisation
     /// Total optimisation steps.
     pub steps: u64,
@@ -112,6 +116,7 @@ impl Default for TrainConfig {
             window: 95,
             pose_dropout: 0.4,
             control_gain: 1.0,
+            coupling_bound: 0.0,
             steps: 80_000,
             lr: 1.5e-3,
             warmup: 3000,
@@ -246,6 +251,10 @@ impl TrainConfig {
             self.control_gain > 0.0 && self.control_gain.is_finite(),
             "control_gain must be positive"
         );
+        anyhow::ensure!(
+            (0.0..=10.0).contains(&self.coupling_bound),
+            "coupling_bound must be 0 (the reference's sigmoid) or in (0, 10]"
+        );
         anyhow::ensure!(self.lr_floor >= 0.0, "lr_floor must not be negative");
         anyhow::ensure!(self.eps > 0.0, "eps must be positive");
         anyhow::ensure!(
@@ -275,6 +284,17 @@ impl TrainConfig {
         match self.cell {
             Cell::Lstm => CellType::Lstm,
             Cell::Gru => CellType::Gru,
+        }
+    }
+
+    /// The coupling scale `coupling_bound` selects.
+    pub fn coupling(&self) -> stylegestures_weights::CouplingScale {
+        if self.coupling_bound > 0.0 {
+            stylegestures_weights::CouplingScale::Exp {
+                bound: self.coupling_bound as f32,
+            }
+        } else {
+            stylegestures_weights::CouplingScale::Sigmoid
         }
     }
 

@@ -84,6 +84,7 @@ pub fn init_params(
         hidden: h,
         cell,
         prior: cfg.prior_value(),
+        coupling: cfg.coupling(),
         steps,
     }
 }

@@ -18,7 +18,7 @@ use burn::module::{Module, Param, ParamId};
 use burn::nn::Linear;
 use burn::tensor::activation::sigmoid;
 use burn::tensor::{Device, Tensor, TensorData};
-use stylegestures_weights::{CellType, Prior};
+use stylegestures_weights::{CellType, CouplingScale, Prior};
 
 use stylegestures::flow_params::{FlowParams, RnnParams, StepParams};
 
@@ -379,13 +379,16 @@ impl FusedRnn {
 }
 
 /// The affine coupling: `h = Linear(RNN([z1, cond]))`, shift = `h[0::2]`,
-/// scale = `sigmoid(h[1::2] + 2) + 1e-6`, `z2 = (z2 + shift) * scale`.
+/// scale = `sigmoid(h[1::2] + 2) + 1e-6` (the reference) or `exp(b tanh(h[1::2] / b))`,
+/// `z2 = (z2 + shift) * scale`.
 #[derive(Module, Debug)]
 pub struct Coupling {
     /// The RNN layers.
     pub rnn: Vec<FusedRnn>,
     pub out: Linear,
     pub z1: usize,
+    /// 0: the reference's sigmoid scale; above 0: the bound `b` of the exp scale.
+    pub scale_bound: f32,
 }
 
 fn linear_from(
@@ -408,6 +411,7 @@ impl Coupling {
         ids: &mut Ids,
         sp: &StepParams,
         cell: CellType,
+        coupling: CouplingScale,
         d: usize,
         hidden: usize,
         dev: &Device,
@@ -419,7 +423,16 @@ impl Coupling {
             .map(|r| FusedRnn::new(ids, r, cell, hidden, dev))
             .collect();
         let out = linear_from(ids, &sp.out_w, &sp.out_b, sp.out_b.len(), hidden, dev);
-        Coupling { rnn, out, z1 }
+        let scale_bound = match coupling {
+            CouplingScale::Sigmoid => 0.0,
+            CouplingScale::Exp { bound } => bound,
+        };
+        Coupling {
+            rnn,
+            out,
+            z1,
+            scale_bound,
+        }
     }
 
     /// `z` `[B, T, D]`, `cond` `[B, T, C]`; the RNN state starts at zero.
@@ -438,9 +451,16 @@ impl Coupling {
         let h = self.out.forward(h).reshape([b, t, z2n, 2]);
         let shift = h.clone().narrow(3, 0, 1).reshape([b, t, z2n]);
         let raw = h.narrow(3, 1, 1).reshape([b, t, z2n]);
-        let scale = sigmoid(raw.add_scalar(2.0)).add_scalar(1e-6);
-        let z2 = (z2 + shift) * scale.clone();
-        let logdet = scale.log().sum_dims(&[1, 2]).reshape([b]);
+        let (scale, log_scale) = if self.scale_bound > 0.0 {
+            let bound = self.scale_bound as f64;
+            let log_scale = raw.div_scalar(bound).tanh().mul_scalar(bound);
+            (log_scale.clone().exp(), log_scale)
+        } else {
+            let scale = sigmoid(raw.add_scalar(2.0)).add_scalar(1e-6);
+            (scale.clone(), scale.log())
+        };
+        let z2 = (z2 + shift) * scale;
+        let logdet = log_scale.sum_dims(&[1, 2]).reshape([b]);
         (Tensor::cat(vec![z1, z2], 2), logdet)
     }
 }
@@ -506,7 +526,7 @@ impl TrainFlow {
                     initialised: true,
                 },
                 invconv: InvConv::new(&mut ids, &sp.l, &sp.u, &sp.log_s, &sp.perm, &sp.sign_s, dev),
-                coupling: Coupling::new(&mut ids, sp, p.cell, d, p.hidden, dev),
+                coupling: Coupling::new(&mut ids, sp, p.cell, p.coupling, d, p.hidden, dev),
             })
             .collect();
         TrainFlow {
@@ -594,6 +614,10 @@ impl TrainFlow {
             hidden: self.hidden,
             cell,
             prior: self.prior(),
+            coupling: match self.steps.first().map_or(0.0, |s| s.coupling.scale_bound) {
+                b if b > 0.0 => CouplingScale::Exp { bound: b },
+                _ => CouplingScale::Sigmoid,
+            },
             steps,
         }
     }
