@@ -152,9 +152,11 @@ fn non_finite_weights_are_refused() {
 
 /// The blob re-encoded with a default temperature of `t` (bypassing the encoder's check).
 fn with_temperature_bytes(t: f32) -> Vec<u8> {
-    // Version 2's section is the last field: its f32 is the 4 bytes before the CRC.
+    // Version 2's section ends the body: the temperature (f32, 4 bytes), then the coupling
+    // scale (the sigmoid: one varint byte, 0), then the CRC.
     let mut m = blob();
-    let at = m.len() - 8;
+    assert_eq!(m[m.len() - 5], 0, "the fixture's coupling scale is the sigmoid");
+    let at = m.len() - 9;
     m[at..at + 4].copy_from_slice(&t.to_le_bytes());
     fix_crc(&mut m);
     m
@@ -167,7 +169,7 @@ fn version_1_blobs_still_load_with_temperature_1() {
     decoded.synthesis.temperature = 0.4;
     decoded.version = 1;
     let v1 = decoded.to_vec().unwrap();
-    assert_eq!(v1.len(), b.len() - 4, "version 1 has no synthesis section");
+    assert_eq!(v1.len(), b.len() - 5, "version 1 has no version-2 section");
     let back = Blob::from_bytes(&v1).unwrap();
     assert_eq!(back.version, 1);
     assert_eq!(back.synthesis.temperature, 1.0);
