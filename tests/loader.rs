@@ -155,7 +155,11 @@ fn with_temperature_bytes(t: f32) -> Vec<u8> {
     // Version 2's section ends the body: the temperature (f32, 4 bytes), then the coupling
     // scale (the sigmoid: one varint byte, 0), then the CRC.
     let mut m = blob();
-    assert_eq!(m[m.len() - 5], 0, "the fixture's coupling scale is the sigmoid");
+    assert_eq!(
+        m[m.len() - 5],
+        0,
+        "the fixture's coupling scale is the sigmoid"
+    );
     let at = m.len() - 9;
     m[at..at + 4].copy_from_slice(&t.to_le_bytes());
     fix_crc(&mut m);
