@@ -34,15 +34,23 @@ fn flow(u: &mut Unstructured<'_>) -> Result<(FlowParams, Quant)> {
     let hidden = u.int_in_range(1..=16usize)?;
     let k = u.int_in_range(1..=3usize)?;
     let layers = u.int_in_range(1..=2usize)?;
-    let cell = if u.arbitrary()? { CellType::Gru } else { CellType::Lstm };
+    let cell = if u.arbitrary()? {
+        CellType::Gru
+    } else {
+        CellType::Lstm
+    };
     let prior = if u.arbitrary()? {
-        Prior::StudentT { df: u.int_in_range(1..=50u8)? as f32 }
+        Prior::StudentT {
+            df: u.int_in_range(1..=50u8)? as f32,
+        }
     } else {
         Prior::Normal
     };
     let quant = [Quant::F32, Quant::F16, Quant::Int8][u.int_in_range(0..=2usize)?];
     let coupling = if u.arbitrary()? {
-        CouplingScale::Exp { bound: u.int_in_range(1..=10u8)? as f32 * 0.5 }
+        CouplingScale::Exp {
+            bound: u.int_in_range(1..=10u8)? as f32 * 0.5,
+        }
     } else {
         CouplingScale::Sigmoid
     };
@@ -70,7 +78,9 @@ fn flow(u: &mut Unstructured<'_>) -> Result<(FlowParams, Quant)> {
             actnorm_bias: values(u, pose_dim, 1.0)?,
             actnorm_logs: values(u, pose_dim, 1.0)?,
             perm,
-            sign_s: (0..pose_dim).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect(),
+            sign_s: (0..pose_dim)
+                .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })
+                .collect(),
             log_s: values(u, pose_dim, 1.0)?,
             l: values(u, pose_dim * pose_dim, 0.3)?,
             u: values(u, pose_dim * pose_dim, 0.3)?,
@@ -80,21 +90,40 @@ fn flow(u: &mut Unstructured<'_>) -> Result<(FlowParams, Quant)> {
         });
     }
     Ok((
-        FlowParams { pose_dim, control_dim, seqlen, lookahead, hidden, cell, prior, coupling, steps },
+        FlowParams {
+            pose_dim,
+            control_dim,
+            seqlen,
+            lookahead,
+            hidden,
+            cell,
+            prior,
+            coupling,
+            steps,
+        },
         quant,
     ))
 }
 
 fuzz_target!(|data: &[u8]| {
     let mut u = Unstructured::new(data);
-    let Ok((flow, quant)) = flow(&mut u) else { return };
-    let meta = BlobMeta::stylegestures_default(16000, PadMode::Constant, flow.pose_dim, flow.control_dim);
-    let Ok(blob) = build_blob(&flow, &meta, quant) else { return };
+    let Ok((flow, quant)) = flow(&mut u) else {
+        return;
+    };
+    let meta =
+        BlobMeta::stylegestures_default(16000, PadMode::Constant, flow.pose_dim, flow.control_dim);
+    let Ok(blob) = build_blob(&flow, &meta, quant) else {
+        return;
+    };
     let model = Model::from_bytes(&blob).expect("what export writes, the loader reads");
     let mut arena = vec![0f32; model.arena_len()];
     let mut synth = Synthesizer::new(&model, &mut arena, 1).expect("an arena of arena_len");
     let check = |p: PoseFrame<'_>| {
-        assert!(p.standardised.iter().all(|v| v.is_finite()), "{:?}", p.standardised);
+        assert!(
+            p.standardised.iter().all(|v| v.is_finite()),
+            "{:?}",
+            p.standardised
+        );
         assert!(p.features.iter().all(|v| v.is_finite()));
     };
     let c = model.sizes().control;

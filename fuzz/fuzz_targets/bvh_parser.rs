@@ -6,7 +6,9 @@ use libfuzzer_sys::fuzz_target;
 use stylegestures::bvh::Bvh;
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(text) = std::str::from_utf8(data) else { return };
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
     if let Ok(bvh) = Bvh::parse(text) {
         for i in 0..bvh.frames() {
             let _ = bvh.frame(i);

@@ -8,8 +8,14 @@ use stylegestures_runtime::frontend::MelFrontend;
 use stylegestures_weights::PadMode;
 
 fuzz_target!(|data: &[u8]| {
-    let Some((&head, body)) = data.split_first() else { return };
-    let pad = if head & 1 == 0 { PadMode::Constant } else { PadMode::Reflect };
+    let Some((&head, body)) = data.split_first() else {
+        return;
+    };
+    let pad = if head & 1 == 0 {
+        PadMode::Constant
+    } else {
+        PadMode::Reflect
+    };
     let chunk = 1 + (head as usize >> 1) * 13;
     let cfg = stylegestures_mel_config(16000, pad).unwrap();
     let mut arena = vec![0f32; MelFrontend::arena_len(&cfg).unwrap()];

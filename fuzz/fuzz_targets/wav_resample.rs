@@ -19,7 +19,13 @@ fuzz_target!(|data: &[u8]| {
     assert!(at16k.iter().all(|x| x.is_finite()));
     let cfg = stylegestures_mel_config(16000, PadMode::Constant).unwrap();
     // Samples beyond the front end's range are an error; what it accepts gives finite features.
-    if let Ok(mel) = log_mel(&Audio { sample_rate: 16000, samples: at16k }, &cfg) {
+    if let Ok(mel) = log_mel(
+        &Audio {
+            sample_rate: 16000,
+            samples: at16k,
+        },
+        &cfg,
+    ) {
         assert!(mel.iter().all(|x| x.is_finite()));
     }
 });

@@ -8,7 +8,9 @@ use stylegestures_runtime::{Model, Synthesizer};
 use stylegestures_weights::crc32;
 
 fn exercise(bytes: &[u8]) {
-    let Ok(model) = Model::from_bytes(bytes) else { return };
+    let Ok(model) = Model::from_bytes(bytes) else {
+        return;
+    };
     // Accepted: a few frames must run without panicking (cap the arena so a huge model
     // cannot exhaust memory).
     let len = model.arena_len();
@@ -16,7 +18,9 @@ fn exercise(bytes: &[u8]) {
         return;
     }
     let mut arena = vec![0f32; len];
-    let Ok(mut synth) = Synthesizer::new(&model, &mut arena, 1) else { return };
+    let Ok(mut synth) = Synthesizer::new(&model, &mut arena, 1) else {
+        return;
+    };
     let c = model.sizes().control;
     let frame = vec![0.5f32; c];
     let mut sink = |_p: stylegestures_runtime::PoseFrame<'_>| {};
