@@ -4,24 +4,30 @@
 mod common;
 use common::*;
 use stylegestures::export::{build_blob, BlobMeta, Quant};
+use stylegestures::flow_params::FlowParams;
 use stylegestures::import::load_state_dict;
 use stylegestures::synthesis::{model, synth_control};
 use stylegestures::torch_flow::{flow_from_state_dict, TorchLayout};
 use stylegestures_weights::{Blob, CellType, CouplingScale, PadMode, Prior};
 
-/// Synthesises fixture B item 0 with its latents, rebuilds each generated frame's
-/// conditioning from the control frames and the poses, runs the f64 forward direction and
-/// returns the largest difference between the latents given and the latents recovered.
-fn round_trip_error(coupling: CouplingScale) -> f64 {
-    let sd = load_state_dict(&model_dir("small_lstm").join("state_dict.pth")).unwrap();
+/// A fixture's flow as the original code saved it (its sigmoid coupling scale).
+fn fixture_flow(name: &str, cell: CellType) -> FlowParams {
+    let sd = load_state_dict(&model_dir(name).join("state_dict.pth")).unwrap();
     let get = |k: &str| sd.get(k).map(|t| (t.shape.clone(), &t.data[..]));
     let layout = TorchLayout {
-        cell: CellType::Lstm,
+        cell,
         prior: Prior::Normal,
         seqlen: 5,
         lookahead: 20,
     };
-    let mut params = flow_from_state_dict(&get, layout).unwrap();
+    flow_from_state_dict(&get, layout).unwrap()
+}
+
+/// Synthesises fixture B item 0 with its latents, rebuilds each generated frame's
+/// conditioning from the control frames and the poses, runs the f64 forward direction and
+/// returns the largest difference between the latents given and the latents recovered.
+fn round_trip_error(coupling: CouplingScale) -> f64 {
+    let mut params = fixture_flow("small_lstm", CellType::Lstm);
     params.coupling = coupling;
     let meta = BlobMeta::stylegestures_default(16000, PadMode::Reflect, 45, 27);
     let blob = build_blob(&params, &meta, Quant::F32).unwrap();
@@ -77,15 +83,7 @@ fn synthesis_inverts_the_forward_direction_for_both_scales() {
 
 #[test]
 fn the_exp_scale_needs_format_2_and_a_sane_bound() {
-    let sd = load_state_dict(&model_dir("small_gru").join("state_dict.pth")).unwrap();
-    let get = |k: &str| sd.get(k).map(|t| (t.shape.clone(), &t.data[..]));
-    let layout = TorchLayout {
-        cell: CellType::Gru,
-        prior: Prior::Normal,
-        seqlen: 5,
-        lookahead: 20,
-    };
-    let mut params = flow_from_state_dict(&get, layout).unwrap();
+    let mut params = fixture_flow("small_gru", CellType::Gru);
     let meta = BlobMeta::stylegestures_default(16000, PadMode::Reflect, 45, 27);
     for bad in [0.0, -1.0, 11.0, f32::NAN] {
         params.coupling = CouplingScale::Exp { bound: bad };

@@ -148,6 +148,17 @@ impl Stash {
         self.generated = p.generated;
         self.full = true;
     }
+
+    /// Prints the kept pose; false if its line overflowed.
+    fn write(&self, out: &mut hio::HostStream, line: &mut Line) -> bool {
+        write_pose(
+            out,
+            line,
+            self.index,
+            self.generated,
+            &self.values[..self.len],
+        )
+    }
 }
 
 /// `POSE <index> <generated> <hex values>`; false if the line overflowed.
@@ -296,13 +307,7 @@ fn main() -> ! {
                 );
             }
             if stash.full {
-                bad_line |= !write_pose(
-                    &mut out,
-                    &mut line,
-                    stash.index,
-                    stash.generated,
-                    &stash.values[..stash.len],
-                );
+                bad_line |= !stash.write(&mut out, &mut line);
                 poses += 1;
             }
             start += len;
@@ -369,13 +374,7 @@ fn main() -> ! {
             );
         }
         if stash.full {
-            bad_line |= !write_pose(
-                &mut out,
-                &mut line,
-                stash.index,
-                stash.generated,
-                &stash.values[..stash.len],
-            );
+            bad_line |= !stash.write(&mut out, &mut line);
             poses += 1;
         }
         if bad_line {

@@ -147,9 +147,7 @@ impl Kernels {
         y: &mut [f32],
         accumulate: bool,
     ) -> Result<(), ShapeError> {
-        check_weights(w, 4, x.len(), y.len())?;
-        (self.f32)(w, x, y, accumulate);
-        Ok(())
+        float_matvec(self.f32, 4, w, x, y, accumulate)
     }
 
     /// As [`matvec_f32`](Self::matvec_f32) with f16 weights.
@@ -160,9 +158,7 @@ impl Kernels {
         y: &mut [f32],
         accumulate: bool,
     ) -> Result<(), ShapeError> {
-        check_weights(w, 2, x.len(), y.len())?;
-        (self.f16)(w, x, y, accumulate);
-        Ok(())
+        float_matvec(self.f16, 2, w, x, y, accumulate)
     }
 
     /// As [`matvec_f32`](Self::matvec_f32) with int8 weights (`values`, and one f32 scale
@@ -208,6 +204,20 @@ impl Kernels {
         (self.gru)(gi, gh, h);
         Ok(())
     }
+}
+
+/// Checks the shapes, then runs a float kernel of `size`-byte weights.
+fn float_matvec(
+    kernel: FloatKernel,
+    size: usize,
+    w: &[u8],
+    x: &[f32],
+    y: &mut [f32],
+    accumulate: bool,
+) -> Result<(), ShapeError> {
+    check_weights(w, size, x.len(), y.len())?;
+    kernel(w, x, y, accumulate);
+    Ok(())
 }
 
 fn check_weights(w: &[u8], size: usize, cols: usize, rows: usize) -> Result<(), ShapeError> {
@@ -309,35 +319,15 @@ pub(crate) fn int_rows(
     accumulate: bool,
     dot: impl Fn(&[u8], &[i16]) -> i32,
 ) {
-    let Some(x_scale) = quantize_activations(x, xq) else {
-        y.iter_mut().for_each(|v| *v = f32::NAN);
-        return;
-    };
-    let xq = &xq[..];
-    let cols = xq.len();
-    if cols == 0 {
-        y.iter_mut().for_each(|v| store(v, 0.0, accumulate));
-        return;
-    }
-    for ((yv, row), s) in y
-        .iter_mut()
-        .zip(values.chunks_exact(cols))
-        .zip(scales.chunks_exact(4))
-    {
-        let mut total = 0f32;
-        for (rb, xb) in row.chunks(INT_BLOCK).zip(xq.chunks(INT_BLOCK)) {
-            total += dot(rb, xb) as f32;
-        }
-        store(yv, total * (le_f32(s) * x_scale), accumulate);
-    }
+    let dot4 = |r: [&[u8]; 4], x: &[i16]| [dot(r[0], x), dot(r[1], x), dot(r[2], x), dot(r[3], x)];
+    int_rows4(values, scales, x, xq, y, accumulate, &dot, dot4)
 }
 
-/// As [`int_rows`], four rows at a time through `dot4` (the activations are loaded once for
-/// four weight streams); `dot` takes the last `rows % 4`. Each row's blocks are summed in
-/// the same order as [`int_rows`], so the results are the same bits.
+/// As [`int_rows`], four rows at a time through `dot4` (a variant can load the activations
+/// once for four weight streams); `dot` takes the last `rows % 4`. Each row's blocks are
+/// summed in the same order either way, so the results are the same bits.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) fn int_rows4(
     values: &[u8],
     scales: &[u8],

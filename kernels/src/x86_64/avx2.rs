@@ -170,7 +170,7 @@ fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
             let i = c + 16 * k;
             // The same columns PREFETCH_AHEAD rows on (rows follow each other in memory); a
             // prefetch dereferences nothing.
-            _mm_prefetch::<_MM_HINT_T0>(rp.wrapping_add(1 * (i + PREFETCH_AHEAD * n)).cast());
+            _mm_prefetch::<_MM_HINT_T0>(rp.wrapping_add(i + PREFETCH_AHEAD * n).cast());
             // SAFETY: i + 16 <= n: 16 bytes of `row` and 16 i16 of `xq` from i are in
             // bounds; unaligned loads.
             let (wv, xv) = unsafe {

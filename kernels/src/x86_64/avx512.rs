@@ -180,60 +180,6 @@ fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
     _mm512_reduce_add_ps(s) + scalar::dot_f16(&row[2 * c..], &x[c..])
 }
 
-/// Exact i32 sum of `row[c] * xq[c]` (one block): 32 weights widened to i16 per load.
-#[target_feature(enable = "avx512f,avx512bw")]
-#[inline]
-fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
-    let n = xq.len().min(row.len());
-    let (rp, xp) = (row.as_ptr(), xq.as_ptr());
-    let mut acc = [_mm512_setzero_si512(); 2];
-    let mut c = 0;
-    while c + 64 <= n {
-        for (k, a) in acc.iter_mut().enumerate() {
-            let i = c + 32 * k;
-            // SAFETY: i + 32 <= n: 32 bytes of `row` and 32 i16 of `xq` from i are in
-            // bounds; unaligned loads.
-            let (wv, xv) = unsafe {
-                (
-                    _mm512_cvtepi8_epi16(_mm256_loadu_si256(rp.add(i).cast())),
-                    _mm512_loadu_si512(xp.add(i).cast()),
-                )
-            };
-            *a = _mm512_add_epi32(*a, _mm512_madd_epi16(wv, xv));
-        }
-        c += 64;
-    }
-    let s = _mm512_reduce_add_epi32(_mm512_add_epi32(acc[0], acc[1]));
-    s.wrapping_add(scalar::dot_i8(&row[c..], &xq[c..]))
-}
-
-/// As `dot_i8`, multiplying and accumulating with VNNI's `vpdpwssd`.
-#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
-#[inline]
-fn dot_i8_vnni(row: &[u8], xq: &[i16]) -> i32 {
-    let n = xq.len().min(row.len());
-    let (rp, xp) = (row.as_ptr(), xq.as_ptr());
-    let mut acc = [_mm512_setzero_si512(); 2];
-    let mut c = 0;
-    while c + 64 <= n {
-        for (k, a) in acc.iter_mut().enumerate() {
-            let i = c + 32 * k;
-            // SAFETY: i + 32 <= n: 32 bytes of `row` and 32 i16 of `xq` from i are in
-            // bounds; unaligned loads.
-            let (wv, xv) = unsafe {
-                (
-                    _mm512_cvtepi8_epi16(_mm256_loadu_si256(rp.add(i).cast())),
-                    _mm512_loadu_si512(xp.add(i).cast()),
-                )
-            };
-            *a = _mm512_dpwssd_epi32(*a, wv, xv);
-        }
-        c += 64;
-    }
-    let s = _mm512_reduce_add_epi32(_mm512_add_epi32(acc[0], acc[1]));
-    s.wrapping_add(scalar::dot_i8(&row[c..], &xq[c..]))
-}
-
 pub(super) fn lstm_cell(gates: &[f32], c: &mut [f32], h: &mut [f32]) {
     // SAFETY: only reachable through `super::avx512()` / `avx512vnni()`, which checked AVX-512 F and BW.
     unsafe { lstm_cell_vectorised(gates, c, h) }
@@ -255,78 +201,81 @@ fn gru_cell_vectorised(gi: &[f32], gh: &[f32], h: &mut [f32]) {
     gru_cell_with(gi, gh, h, sigmoid, tanh)
 }
 
-/// Prefetch distance of the int8 row streams, in rows.
+/// Prefetch distance of the weight rows, in rows.
 const PREFETCH_AHEAD: usize = 4;
 
-/// Four rows' exact i32 sums against one block of `xq`: 32 columns per step (the activations
-/// loaded once for the four rows), the last `n % 32` through masked loads.
-#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+/// `acc + w * x`, pairwise: `vpmaddwd` then `vpaddd`.
+#[target_feature(enable = "avx512f,avx512bw")]
 #[inline]
-fn dot4_i8(rows: [&[u8]; 4], xq: &[i16]) -> [i32; 4] {
-    let n = rows.iter().fold(xq.len(), |n, r| n.min(r.len()));
-    let xp = xq.as_ptr();
-    let rp = rows.map(|r| r.as_ptr());
-    let mut acc = [_mm512_setzero_si512(); 4];
-    let mut c = 0;
-    while c + 32 <= n {
-        // SAFETY: c + 32 <= n: 32 i16 of `xq` and 32 bytes of each row from c are in bounds.
-        let xv = unsafe { _mm512_loadu_si512(xp.add(c).cast()) };
-        for (a, p) in acc.iter_mut().zip(rp) {
-            // The same columns of the next four rows (they follow these in memory): a
-            // prefetch is only a hint and dereferences nothing, so any address will do.
-            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(c + PREFETCH_AHEAD * n).cast());
-            // SAFETY: as above.
-            let wv = _mm512_cvtepi8_epi16(unsafe { _mm256_loadu_si256(p.add(c).cast()) });
-            *a = _mm512_add_epi32(*a, _mm512_madd_epi16(wv, xv));
-        }
-        c += 32;
-    }
-    if c < n {
-        let k: __mmask32 = (1u32 << (n - c)) - 1;
-        // SAFETY: only the n - c (< 32) lanes in bounds are enabled; masked-off lanes are not
-        // read (AVX-512 fault suppression).
-        let xv = unsafe { _mm512_maskz_loadu_epi16(k, xp.add(c)) };
-        for (a, p) in acc.iter_mut().zip(rp) {
-            // SAFETY: as above, n - c bytes of each row from c are in bounds.
-            let wv = _mm512_cvtepi8_epi16(unsafe { _mm256_maskz_loadu_epi8(k, p.add(c).cast()) });
-            *a = _mm512_add_epi32(*a, _mm512_madd_epi16(wv, xv));
-        }
-    }
-    acc.map(|a| _mm512_reduce_add_epi32(a))
+fn mac_madd(acc: __m512i, w: __m512i, x: __m512i) -> __m512i {
+    _mm512_add_epi32(acc, _mm512_madd_epi16(w, x))
 }
 
-/// As `dot4_i8`, multiplying and accumulating with VNNI's `vpdpwssd`.
-#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vnni")]
+/// `acc + w * x`, pairwise, in one instruction: VNNI's `vpdpwssd`.
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
 #[inline]
-fn dot4_i8_vnni(rows: [&[u8]; 4], xq: &[i16]) -> [i32; 4] {
-    let n = rows.iter().fold(xq.len(), |n, r| n.min(r.len()));
-    let xp = xq.as_ptr();
-    let rp = rows.map(|r| r.as_ptr());
-    let mut acc = [_mm512_setzero_si512(); 4];
-    let mut c = 0;
-    while c + 32 <= n {
-        // SAFETY: c + 32 <= n: 32 i16 of `xq` and 32 bytes of each row from c are in bounds.
-        let xv = unsafe { _mm512_loadu_si512(xp.add(c).cast()) };
-        for (a, p) in acc.iter_mut().zip(rp) {
-            // The same columns of the next four rows (they follow these in memory): a
-            // prefetch is only a hint and dereferences nothing, so any address will do.
-            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(c + PREFETCH_AHEAD * n).cast());
-            // SAFETY: as above.
-            let wv = _mm512_cvtepi8_epi16(unsafe { _mm256_loadu_si256(p.add(c).cast()) });
-            *a = _mm512_dpwssd_epi32(*a, wv, xv);
-        }
-        c += 32;
-    }
-    if c < n {
-        let k: __mmask32 = (1u32 << (n - c)) - 1;
-        // SAFETY: only the n - c (< 32) lanes in bounds are enabled; masked-off lanes are not
-        // read (AVX-512 fault suppression).
-        let xv = unsafe { _mm512_maskz_loadu_epi16(k, xp.add(c)) };
-        for (a, p) in acc.iter_mut().zip(rp) {
-            // SAFETY: as above, n - c bytes of each row from c are in bounds.
-            let wv = _mm512_cvtepi8_epi16(unsafe { _mm256_maskz_loadu_epi8(k, p.add(c).cast()) });
-            *a = _mm512_dpwssd_epi32(*a, wv, xv);
-        }
-    }
-    acc.map(|a| _mm512_reduce_add_epi32(a))
+fn mac_vnni(acc: __m512i, w: __m512i, x: __m512i) -> __m512i {
+    _mm512_dpwssd_epi32(acc, w, x)
 }
+
+/// The int8 dot products of one AVX-512 variant, whose multiply-accumulate is `$mac`:
+/// `$dot`, the exact i32 sum of one row against one block of `xq`, and `$dot4`, four rows'
+/// sums (the activations loaded once for the four rows). 32 columns per step, the last
+/// `n % 32` through masked loads.
+macro_rules! int8_dots {
+    ($features:literal, $mac:ident, $dot:ident, $dot4:ident) => {
+        #[target_feature(enable = $features)]
+        #[inline]
+        fn $dot(row: &[u8], xq: &[i16]) -> i32 {
+            // Only the last rows % 4 of a matrix come here: one code path is worth the
+            // three redundant streams.
+            $dot4([row, row, row, row], xq)[0]
+        }
+
+        #[target_feature(enable = $features)]
+        #[inline]
+        fn $dot4(rows: [&[u8]; 4], xq: &[i16]) -> [i32; 4] {
+            let n = rows.iter().fold(xq.len(), |n, r| n.min(r.len()));
+            let xp = xq.as_ptr();
+            let rp = rows.map(|r| r.as_ptr());
+            let mut acc = [_mm512_setzero_si512(); 4];
+            let mut c = 0;
+            while c + 32 <= n {
+                // SAFETY: c + 32 <= n: 32 i16 of `xq` and 32 bytes of each row from c are in
+                // bounds.
+                let xv = unsafe { _mm512_loadu_si512(xp.add(c).cast()) };
+                for (a, p) in acc.iter_mut().zip(rp) {
+                    // The same columns of the next four rows (they follow these in memory): a
+                    // prefetch is only a hint and dereferences nothing, so any address will do.
+                    _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(c + PREFETCH_AHEAD * n).cast());
+                    // SAFETY: as above.
+                    let wv = _mm512_cvtepi8_epi16(unsafe { _mm256_loadu_si256(p.add(c).cast()) });
+                    *a = $mac(*a, wv, xv);
+                }
+                c += 32;
+            }
+            if c < n {
+                let k: __mmask32 = (1u32 << (n - c)) - 1;
+                // SAFETY: only the n - c (< 32) lanes in bounds are enabled; masked-off lanes
+                // are not read (AVX-512 fault suppression).
+                let xv = unsafe { _mm512_maskz_loadu_epi16(k, xp.add(c)) };
+                for (a, p) in acc.iter_mut().zip(rp) {
+                    // SAFETY: as above, n - c bytes of each row from c are in bounds.
+                    let wv = _mm512_cvtepi8_epi16(unsafe {
+                        _mm256_maskz_loadu_epi8(k, p.add(c).cast())
+                    });
+                    *a = $mac(*a, wv, xv);
+                }
+            }
+            acc.map(|a| _mm512_reduce_add_epi32(a))
+        }
+    };
+}
+
+int8_dots!("avx512f,avx512bw,avx512vl", mac_madd, dot_i8, dot4_i8);
+int8_dots!(
+    "avx512f,avx512bw,avx512vl,avx512vnni",
+    mac_vnni,
+    dot_i8_vnni,
+    dot4_i8_vnni
+);
