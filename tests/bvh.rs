@@ -221,6 +221,43 @@ fn euler_expmap_euler_is_identity_as_rotations() {
     assert!(orders.len() >= 4, "{orders:?}");
 }
 
+/// The largest step between consecutive rotation vectors.
+fn largest_jump(seq: &[[f64; 3]]) -> f64 {
+    seq.windows(2)
+        .map(|w| (DVec3::from_array(w[1]) - DVec3::from_array(w[0])).length())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn unrolling_removes_a_known_jump() {
+    // A turn about Z from 170 to 190 degrees: the canonical rotation vectors (angle <= 180)
+    // flip from +Z*~pi to -Z*~pi at 180, a jump of ~2 pi. Unrolled, each step is 1 degree.
+    let mut seq: Vec<[f64; 3]> = (170..=190)
+        .map(|deg| {
+            quat_to_expmap(euler_to_quat(
+                [deg as f64, 0.0, 0.0],
+                [Axis::Z, Axis::X, Axis::Y],
+            ))
+        })
+        .collect();
+    let raw = seq.clone();
+    assert!(
+        largest_jump(&raw) > 6.0,
+        "the input has its jump: {}",
+        largest_jump(&raw)
+    );
+    unroll_expmaps(&mut seq);
+    let step = 1f64.to_radians();
+    assert!(
+        (largest_jump(&seq) - step).abs() < 1e-9,
+        "unrolled steps are 1 degree: {}",
+        largest_jump(&seq)
+    );
+    for (a, r) in seq.iter().zip(&raw) {
+        assert!(rotation_distance_deg(expmap_to_quat(*a), expmap_to_quat(*r)) < 1e-6);
+    }
+}
+
 #[test]
 fn unrolled_expmaps_never_jump_by_more_than_pi() {
     for (name, _, b) in fixtures() {

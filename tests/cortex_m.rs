@@ -342,7 +342,12 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
         "cortex-m-test: f32 device vs host scalar: {differing} of {} values differ in bits, max abs diff {vs_host:.3e}",
         device.len()
     );
-    assert!(vs_host <= 1e-6, "device vs host max abs diff {vs_host}");
+    // The same code and the same software libm on both sides, with no fused multiply-add on
+    // either: every value is identical in its bits.
+    assert_eq!(
+        differing, 0,
+        "device vs host scalar: {differing} values differ (max abs diff {vs_host})"
+    );
     // The host's own fastest kernels sum in another order: within f32 rounding of the same.
     let fastest = synth_control(&m, &control, Some(&z), 0, 1.0).unwrap();
     let vs_fastest = max_abs_diff(&device, &fastest.standardised);
@@ -390,11 +395,19 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
     scalar8.set_kernels(stylegestures_runtime::Kernels::SCALAR);
     let host8 = stylegestures::synthesis::synth_audio(&scalar8, &audio, 0, 1.0).unwrap();
     let dev8 = run8.standardised();
+    assert_eq!(dev8.len(), host8.standardised.len());
     let vs_host8 = max_abs_diff(&dev8, &host8.standardised);
-    eprintln!("cortex-m-test: int8 PCM device vs host scalar: max abs diff {vs_host8:.3e}");
-    assert!(
-        vs_host8 <= 1e-6,
-        "int8 PCM device vs host scalar {vs_host8}"
+    let differing8 = dev8
+        .iter()
+        .zip(&host8.standardised)
+        .filter(|(a, b)| a.to_bits() != b.to_bits())
+        .count();
+    eprintln!(
+        "cortex-m-test: int8 PCM device vs host scalar: {differing8} values differ in bits, max abs diff {vs_host8:.3e}"
+    );
+    assert_eq!(
+        differing8, 0,
+        "int8 PCM device vs host scalar: {differing8} values differ (max abs diff {vs_host8})"
     );
     let host32 = stylegestures::synthesis::synth_audio(&m, &audio, 0, 1.0).unwrap();
     let sd = std_dev(&host32.standardised);

@@ -67,29 +67,35 @@ fn damaged_bodies_with_a_valid_crc_never_panic() {
     let b = blob();
     let body = &b[..b.len() - 4];
     let mut rng = Pcg32::new(11);
-    let mut rejected = 0;
+    let mut header_rejected = 0;
     for round in 0..400 {
         let mut m = body.to_vec();
-        if round % 2 == 0 {
+        let truncated = round % 2 == 1;
+        if truncated {
+            let cut = rng.next_u32() as usize % m.len();
+            m.truncate(cut);
+        } else {
             // header region: dimensions and lengths live here
             for _ in 0..3 {
                 let i = rng.next_u32() as usize % 200.min(m.len());
                 m[i] = rng.next_u32() as u8;
             }
-        } else {
-            let cut = rng.next_u32() as usize % m.len();
-            m.truncate(cut);
         }
         let crc = crc32(&m);
         m.extend_from_slice(&crc.to_le_bytes());
-        if Model::from_bytes(&m).is_err() {
-            rejected += 1;
-        }
+        let rejected = Model::from_bytes(&m).is_err();
+        // Every truncation must fail, even with a matching checksum: the body is incomplete.
+        assert!(
+            !truncated || rejected,
+            "round {round}: a body cut to {} bytes was accepted",
+            m.len() - 4
+        );
+        header_rejected += usize::from(!truncated && rejected);
     }
-    // All 200 truncations must fail; header damage mostly does (a changed name can stay valid).
+    // Header damage mostly fails; a changed byte in a name or a note can stay valid.
     assert!(
-        rejected >= 250,
-        "only {rejected} of 400 damaged blobs were rejected"
+        header_rejected >= 50,
+        "only {header_rejected} of 200 damaged headers were rejected"
     );
 }
 

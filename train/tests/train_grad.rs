@@ -1,15 +1,18 @@
-//! Autodiff gradients of the training loss against central finite differences, on a tiny
-//! flow with non-trivial parameters.
+//! Autodiff gradients of the training loss against central finite differences of the
+//! independent f64 likelihood (`stylegestures::likelihood::nll` on the exported f32 blob), on
+//! a tiny flow with non-trivial parameters. Burn's loss itself is compared with the same
+//! oracle, so neither can agree with the other for a shared wrong reason.
 
 use burn::module::{Module, ModuleMapper, Param};
 use burn::optim::GradientsParams;
 use burn::tensor::Tensor;
+use stylegestures::export::{build_blob, BlobMeta, Quant};
 use stylegestures::flow_params::FlowParams;
 use stylegestures_runtime::rng::Pcg32;
 use stylegestures_train::train::{
-    init::init_params, model::read, model::TrainFlow, nll_of_params, run::device, Cell, PriorKind,
-    TrainConfig,
+    init::init_params, model::read, model::TrainFlow, run::device, Cell, PriorKind, TrainConfig,
 };
+use stylegestures_weights::PadMode;
 
 struct GradsAsParams<'a>(&'a GradientsParams);
 
@@ -68,8 +71,14 @@ fn check(cell: Cell, prior: PriorKind) {
     let cond: Vec<f32> = (0..b * cond_dim * t)
         .map(|_| rng.normal(&mut spare))
         .collect();
+    // The oracle: the f64 forward direction of the host, on the f32 blob the trainer exports.
+    let mut meta = BlobMeta::stylegestures_default(16000, PadMode::Reflect, d, ctrl);
+    // The blob's front end needs as many mel bands as control features; this tiny flow has 2.
+    meta.n_mels = ctrl as u16;
     let loss_of = |p: &FlowParams| -> f64 {
-        let n = nll_of_params(p, &x, &cond, b, t);
+        let blob = build_blob(p, &meta, Quant::F32).expect("export");
+        let model = stylegestures::synthesis::model(&blob).expect("blob loads");
+        let n = stylegestures::likelihood::nll(&model, &x, &cond, b, t).expect("oracle nll");
         n.iter().sum::<f64>() / n.len() as f64
     };
 
@@ -78,7 +87,12 @@ fn check(cell: Cell, prior: PriorKind) {
     let (xt, ct) = model.inputs(&x, &cond, b, t, &dev);
     let loss = model.loss(xt, ct);
     let l0 = read(loss.clone())[0] as f64;
-    assert!((l0 - loss_of(&p)).abs() < 1e-4 * l0.abs().max(1.0));
+    let oracle = loss_of(&p);
+    // 1e-4 relative: the conformance budget of burn's f32 likelihood against the reference.
+    assert!(
+        (l0 - oracle).abs() < 1e-4 * oracle.abs().max(1.0),
+        "burn loss {l0} vs f64 oracle {oracle}"
+    );
     let grads = GradientsParams::from_grads(loss.backward(), &model);
     let g = model.valid().map(&mut GradsAsParams(&grads)).to_params();
 

@@ -7,11 +7,13 @@ use common::{exe, run_ok};
 use std::path::Path;
 use stylegestures::npyio::write_npy;
 
+/// A tiny model; lr 0.02 (20x the default) so that six steps move the couplings' output
+/// layers far enough from zero for the pose masks to change the likelihood measurably.
 fn tiny_config(dir: &Path, steps: u64) -> std::path::PathBuf {
     let p = dir.join("tiny.toml");
     std::fs::write(
         &p,
-        format!("k = 2\nhidden = 8\nbatch_size = 4\nsteps = {steps}\nwarmup = 10\nlog_every = 1\nval_every = 2\ncheckpoint_every = 2\nsample_every = 4\nprogress = false\n"),
+        format!("k = 2\nhidden = 8\nbatch_size = 4\nsteps = {steps}\nlr = 0.02\nwarmup = 10\nlog_every = 1\nval_every = 2\ncheckpoint_every = 2\nsample_every = 4\nprogress = false\n"),
     )
     .unwrap();
     p
@@ -136,6 +138,12 @@ fn demo_data_train_export_synth() {
             .arg("--cond")
             .arg(&cp),
     ));
+    assert_eq!(
+        from_ckpt.len(),
+        b,
+        "one nll per sequence from the checkpoint"
+    );
+    assert_eq!(from_blob.len(), b, "one nll per sequence from the blob");
     for (a, bb) in from_ckpt.iter().zip(&from_blob) {
         assert!(((a - bb) / bb).abs() < 1e-4, "checkpoint {a} vs blob {bb}");
     }
@@ -231,21 +239,39 @@ fn demo_data_train_export_synth() {
         v["nll"].as_f64().unwrap()
     };
     let default = heldout(&[]);
+    // The same computation on the same data and masks, so 1e-9 (JSON keeps an f64 exactly).
     assert!(
-        ((default - val_masked) / val_masked).abs() < 1e-5,
+        ((default - val_masked) / val_masked).abs() < 1e-9,
         "heldout-nll {default} vs logged val_nll {val_masked}"
     );
     let clean = heldout(&["--pose-dropout", "0"]);
     assert!(
-        ((clean - val_clean) / val_clean).abs() < 1e-5,
+        ((clean - val_clean) / val_clean).abs() < 1e-9,
         "heldout-nll --pose-dropout 0: {clean} vs logged val_nll_clean {val_clean}"
     );
-    // After 6 steps the couplings' output layers have barely left zero, so the masks move
-    // the nll by only ~1e-6 relative: exact inequality is what can be asserted here.
-    assert_ne!(clean, default);
+    // The masks must matter by far more than 1e-9, or these checks could not tell the masked
+    // nll from the clean one: after six steps they move it by ~2e-5 relative.
+    let differ = |a: f64, b: f64| ((a - b) / b).abs();
+    eprintln!(
+        "masked {default} clean {clean}: relative difference {:.2e}",
+        differ(clean, default)
+    );
+    assert!(
+        differ(clean, default) > 1e-6,
+        "pose dropout changed the nll by only {:.1e} relative ({clean} vs {default})",
+        differ(clean, default)
+    );
     let other_seed = heldout(&["--seed", "5"]);
     assert!(other_seed.is_finite());
-    assert_ne!(other_seed, default);
+    eprintln!(
+        "seed 5 {other_seed}: relative difference {:.2e}",
+        differ(other_seed, default)
+    );
+    assert!(
+        differ(other_seed, default) > 1e-7,
+        "another mask seed changed the nll by only {:.1e} relative",
+        differ(other_seed, default)
+    );
     assert_eq!(other_seed, heldout(&["--seed", "5"]));
     let bad = exe()
         .arg("heldout-nll")
