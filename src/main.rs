@@ -368,6 +368,7 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn main() {
+    stylegestures::fsutil::report_file_size_limit();
     // train, export, heldout-nll, make-demo-data, `bench --train` and `nll` of a run folder
     // are the training binary's: hand them on before parsing.
     if let Some(code) = stylegestures::handoff::hand_off_training_command() {

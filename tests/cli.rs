@@ -127,6 +127,48 @@ fn synth_accepts_wavs_as_users_have_them() {
     }
 }
 
+#[cfg(unix)]
+#[test]
+fn a_file_size_limit_is_a_clear_error_and_keeps_the_last_output() {
+    // With `ulimit -f` below the BVH's size the write fails (EFBIG, SIGXFSZ caught): synth
+    // says which file and why, and the previous output is untouched.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.bvh");
+    let wav = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/speech.wav");
+    run_ok(exe().arg("synth").arg(&wav).arg("-o").arg(&out));
+    let before = std::fs::read(&out).unwrap();
+    assert!(before.len() > 32 * 1024, "the BVH is larger than the limit");
+    let res = std::process::Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -f 32 && exec \"$0\" synth \"$1\" -o \"$2\" --seed 3")
+        .arg(exe().get_program())
+        .arg(&wav)
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success(), "synth succeeded past the limit");
+    assert_eq!(
+        res.status.code(),
+        Some(1),
+        "an error exit, not a signal: {err}"
+    );
+    assert!(
+        err.contains("out.bvh: cannot write") && err.contains("File too large"),
+        "names the file and the cause: {err}"
+    );
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        before,
+        "the old output changed"
+    );
+    assert!(!std::fs::read_dir(dir.path()).unwrap().any(|e| e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .ends_with(".tmp")));
+}
+
 #[test]
 fn bad_input_gives_one_line_error_and_no_output() {
     let dir = tempfile::tempdir().unwrap();

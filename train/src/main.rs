@@ -273,6 +273,7 @@ fn bench_train(config: Option<&Path>, steps: usize, json: bool) -> Result<()> {
 }
 
 fn main() {
+    stylegestures::fsutil::report_file_size_limit();
     if let Err(e) = run(Cli::parse()) {
         eprintln!("error: {e:#}");
         std::process::exit(1);

@@ -7,7 +7,7 @@
 //! burn's optimiser record (`OptimizerRecord::into_bytes`, Adam's moments and step counts,
 //! keyed by the model's fixed parameter ids).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, ensure, Context, Result};
 use burn::optim::{ModuleOptimizer, OptimizerRecord};
@@ -21,6 +21,8 @@ use stylegestures::flow_params::{FlowParams, RnnParams, StepParams};
 const MAGIC: &[u8; 8] = b"SGTRAIN2";
 /// File name of the latest checkpoint inside a run folder.
 pub const CHECKPOINT_FILE: &str = "checkpoint.sgtrain";
+/// Folder of the numbered checkpoints inside a run folder.
+pub const NUMBERED_DIR: &str = "checkpoints";
 
 #[derive(Serialize, Deserialize)]
 struct StepMeta {
@@ -261,4 +263,65 @@ impl Checkpoint {
         let b = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
         Self::from_bytes(&b).with_context(|| format!("{}: bad checkpoint", path.display()))
     }
+}
+
+/// The file name of the numbered checkpoint of `step`.
+pub fn numbered_name(step: u64) -> String {
+    format!("step_{step:07}.sgtrain")
+}
+
+/// The numbered checkpoints in `run_dir/checkpoints`, oldest first.
+pub fn numbered_checkpoints(run_dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
+    let dir = run_dir.join(NUMBERED_DIR);
+    let mut found = Vec::new();
+    let entries = match std::fs::read_dir(&dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(found),
+        Err(e) => return Err(e).with_context(|| format!("{}: cannot list", dir.display())),
+    };
+    for entry in entries {
+        let path = entry
+            .with_context(|| format!("{}: cannot list", dir.display()))?
+            .path();
+        let step = path.file_name().and_then(|n| n.to_str()).and_then(|n| {
+            n.strip_prefix("step_")?
+                .strip_suffix(".sgtrain")?
+                .parse()
+                .ok()
+        });
+        if let Some(step) = step {
+            found.push((step, path));
+        }
+    }
+    found.sort();
+    Ok(found)
+}
+
+/// Saves `ck` as the run's latest checkpoint and, with `keep > 0`, as a numbered one, then
+/// removes numbered checkpoints beyond the `keep` newest, and any of a later step than `ck`
+/// (left by a run that was resumed from an earlier state). Each file is written atomically,
+/// the latest first, so a kill at any moment leaves a complete latest checkpoint.
+pub fn save_to_run(ck: &Checkpoint, run_dir: &Path, keep: u32) -> Result<()> {
+    let bytes = ck.to_bytes()?;
+    stylegestures::fsutil::write_atomic(&run_dir.join(CHECKPOINT_FILE), &bytes)?;
+    if keep == 0 {
+        return Ok(());
+    }
+    let dir = run_dir.join(NUMBERED_DIR);
+    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    stylegestures::fsutil::write_atomic(&dir.join(numbered_name(ck.step)), &bytes)?;
+    let numbered = numbered_checkpoints(run_dir)?;
+    let kept_from = numbered
+        .iter()
+        .filter(|(s, _)| *s <= ck.step)
+        .count()
+        .saturating_sub(keep as usize);
+    for (i, (step, path)) in numbered.iter().enumerate() {
+        let older = i < kept_from;
+        if older || *step > ck.step {
+            std::fs::remove_file(path)
+                .with_context(|| format!("{}: cannot remove", path.display()))?;
+        }
+    }
+    Ok(())
 }

@@ -91,6 +91,10 @@ pub struct TrainConfig {
     pub val_every: u64,
     /// Checkpoint every N steps (0 = only at the end).
     pub checkpoint_every: u64,
+    /// Numbered copies of the last N checkpoints, kept in `RUN/checkpoints/` as
+    /// `step_0000400.sgtrain` besides the latest (`RUN/checkpoint.sgtrain`, what `--resume`
+    /// reads); 0 keeps only the latest. Any of them exports (`export RUN/checkpoints/FILE`).
+    pub keep_checkpoints: u32,
     /// Call the sample callback every N steps (0 = never).
     pub sample_every: u64,
     /// Start afresh even if the run folder already holds a checkpoint (it is replaced).
@@ -130,6 +134,7 @@ impl Default for TrainConfig {
             log_every: 50,
             val_every: 500,
             checkpoint_every: 1000,
+            keep_checkpoints: 3,
             sample_every: 40_000,
             overwrite: false,
             progress: true,

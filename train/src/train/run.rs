@@ -11,7 +11,9 @@ use burn::tensor::Device;
 use serde_json::json;
 use stylegestures_runtime::rng::Pcg32;
 
-use super::checkpoint::{load_optimizer, optimizer_bytes, Checkpoint, CHECKPOINT_FILE};
+use super::checkpoint::{
+    load_optimizer, optimizer_bytes, save_to_run, Checkpoint, CHECKPOINT_FILE, NUMBERED_DIR,
+};
 use super::config::{TrainConfig, TrainDevice};
 use super::data::{
     apply_pose_dropout, mask_validation_batches, BatchSource, RandomSource, TrainBatch,
@@ -171,6 +173,10 @@ pub fn train(
     cfg.validate()?;
     std::fs::create_dir_all(run_dir)
         .with_context(|| format!("{}: cannot create the run folder", run_dir.display()))?;
+    // A run killed while writing leaves its temporary files; they are never read.
+    for dir in [run_dir.to_path_buf(), run_dir.join(NUMBERED_DIR)] {
+        stylegestures::fsutil::remove_stale_temporaries(&dir)?;
+    }
     let ckpt_path = checkpoint_path(run_dir);
     let have_ckpt = ckpt_path.exists();
     if have_ckpt && !resume && !cfg.overwrite {
@@ -246,15 +252,15 @@ pub fn train(
     };
 
     let save = |model: &TrainFlow, optim: &ModuleOptimizer, step: u64, rng: &Pcg32| -> Result<()> {
-        Checkpoint {
+        let ck = Checkpoint {
             step,
             rng: rng.to_state(),
             config: cfg.clone(),
             params: model.to_params(),
             initialised: model.initialised_flags(),
             optimizer: optimizer_bytes(optim)?,
-        }
-        .save(&ckpt_path)
+        };
+        save_to_run(&ck, run_dir, cfg.keep_checkpoints)
     };
 
     let mut losses = Vec::new();
