@@ -587,7 +587,16 @@ impl Bvh {
         // Data lines follow the Frame Time line.
         let first_data = lx.line + 1;
         let remaining = lx.lines.len().saturating_sub(first_data);
-        let cap = frames.min(remaining).saturating_mul(num_channels);
+        // Reserve no more than the text can hold: each value takes at least two characters
+        // (a digit and a separator), whatever the header and the line count claim.
+        let text_left: usize = lx.lines[first_data.min(lx.lines.len())..]
+            .iter()
+            .map(|l| l.len() + 1)
+            .sum();
+        let cap = frames
+            .min(remaining)
+            .saturating_mul(num_channels)
+            .min(text_left / 2);
         let mut motion = Vec::with_capacity(cap);
         let mut found = 0usize;
         let mut ignored = 0usize;

@@ -9,7 +9,7 @@ pub const POWER_FLOOR: f32 = 1e-10;
 
 /// `melspectrogram(n_fft=2048, hop=sr/20, n_mels=27, fmin=0, fmax=8000)` at `sample_rate`.
 pub fn stylegestures_mel_config(sample_rate: u32, pad: PadMode) -> Result<MelConfig> {
-    if sample_rate == 0 || sample_rate % 20 != 0 {
+    if sample_rate == 0 || !sample_rate.is_multiple_of(20) {
         bail!("sample rate {sample_rate} Hz is not a multiple of 20 (the frame rate); pass --sample-rate to resample");
     }
     if sample_rate < 16000 {

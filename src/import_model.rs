@@ -33,11 +33,14 @@ pub struct ImportOptions {
 }
 
 /// Scalers read from JSON (`{"pose_mean": [..], ...}`) or .npz with the same keys.
+/// Reads one named array of a scaler file.
+type ArrayGetter<'a> = Box<dyn FnMut(&str) -> Result<Vec<f32>> + 'a>;
+
 fn read_scalers(path: &Path, meta: &mut BlobMeta) -> Result<()> {
     let is_npz = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("npz"));
-    let mut get: Box<dyn FnMut(&str) -> Result<Vec<f32>>> = if is_npz {
+    let mut get: ArrayGetter<'_> = if is_npz {
         let arrays = crate::npyio::read_npz(path)?;
         Box::new(move |k: &str| {
             arrays
@@ -149,7 +152,7 @@ pub fn import_torch(checkpoint: &Path, opts: &ImportOptions) -> Result<Vec<u8>> 
             hp.hidden_channels
         );
     }
-    if opts.sample_rate % hp.framerate != 0 {
+    if !opts.sample_rate.is_multiple_of(hp.framerate) {
         bail!(
             "sample rate {} is not a multiple of the frame rate {}",
             opts.sample_rate,

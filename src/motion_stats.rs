@@ -60,8 +60,8 @@ pub fn root_relative(positions: &[Vec<DVec3>]) -> Vec<Vec<DVec3>> {
 pub fn mean_jerk(positions: &[Vec<DVec3>], fps: f64) -> f64 {
     let (mut sum, mut n) = (0.0, 0usize);
     for w in positions.windows(4) {
-        for j in 0..w[0].len() {
-            let d3 = w[3][j] - 3.0 * w[2][j] + 3.0 * w[1][j] - w[0][j];
+        for (((&p0, &p1), &p2), &p3) in w[0].iter().zip(&w[1]).zip(&w[2]).zip(&w[3]) {
+            let d3 = p3 - 3.0 * p2 + 3.0 * p1 - p0;
             sum += d3.length();
             n += 1;
         }

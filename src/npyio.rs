@@ -23,26 +23,41 @@ impl Array {
 
 /// Parses .npy bytes holding f32 or f64 (C order) into f32.
 pub fn parse_npy(bytes: &[u8]) -> Result<Array> {
-    check_header(bytes)?;
+    let data_start = check_header(bytes)?;
     let npy = npyz::NpyFile::new(bytes).context("not a valid .npy file")?;
     if npy.order() != npyz::Order::C {
         bail!("Fortran-ordered arrays are not supported; save with C order");
     }
-    let shape: Vec<usize> = npy.shape().iter().map(|&d| d as usize).collect();
-    let dtype = npy.dtype().descr();
-    let data: Vec<f32> = match dtype.trim_matches('\'') {
-        "<f4" => npy.into_vec::<f32>()?,
-        "<f8" => npy
-            .into_vec::<f64>()?
-            .into_iter()
-            .map(|v| v as f32)
-            .collect(),
-        other => bail!("unsupported dtype {other} (expected float32 or float64)"),
-    };
+    let shape: Vec<usize> = npy
+        .shape()
+        .iter()
+        .map(|&d| usize::try_from(d).context("array shape overflows"))
+        .collect::<Result<_>>()?;
     let expected = shape
         .iter()
         .try_fold(1usize, |n, &d| n.checked_mul(d))
         .context("array shape overflows")?;
+    let dtype = npy.dtype().descr();
+    let dtype = dtype.trim_matches('\'');
+    let item = match dtype {
+        "<f4" => 4,
+        "<f8" => 8,
+        other => bail!("unsupported dtype {other} (expected float32 or float64)"),
+    };
+    // Before reading: the values the shape promises must be in the file (the reader would
+    // otherwise reserve room for all of them first).
+    let available = (bytes.len().saturating_sub(data_start) / item).min(expected);
+    if available < expected {
+        bail!("array data is truncated: {available} of {expected} values");
+    }
+    let data: Vec<f32> = if item == 4 {
+        npy.into_vec::<f32>()?
+    } else {
+        npy.into_vec::<f64>()?
+            .into_iter()
+            .map(|v| v as f32)
+            .collect()
+    };
     if data.len() != expected {
         bail!(
             "array data is truncated: {} of {expected} values",
@@ -54,8 +69,8 @@ pub fn parse_npy(bytes: &[u8]) -> Result<Array> {
 
 /// Refuses headers that are not a plain `{'descr': ..., 'fortran_order': ..., 'shape': (...)}`
 /// before the header parser sees them: it backtracks exponentially on deep nesting (a
-/// 166-byte header of brackets took a minute).
-fn check_header(bytes: &[u8]) -> Result<()> {
+/// 166-byte header of brackets took a minute). Returns where the data start.
+fn check_header(bytes: &[u8]) -> Result<usize> {
     const MAGIC: &[u8] = b"\x93NUMPY";
     if bytes.len() < 10 || &bytes[..6] != MAGIC {
         bail!("not a valid .npy file (no NUMPY magic)");
@@ -83,7 +98,7 @@ fn check_header(bytes: &[u8]) -> Result<()> {
             bail!("not a valid .npy file (header nests too deeply)");
         }
     }
-    Ok(())
+    Ok(start + header.len())
 }
 
 /// Reads an .npy file; errors name the file.

@@ -54,7 +54,7 @@ pub fn flow_from_state_dict(get: &Lookup<'_>, layout: TorchLayout) -> Result<Flo
         .context("RNN input narrower than D/2")?;
     let window = layout.seqlen + 1 + layout.lookahead;
     let past = layout.seqlen * d;
-    if cond < past || (cond - past) % window != 0 {
+    if cond < past || !(cond - past).is_multiple_of(window) {
         bail!(
             "cond width {cond} does not fit seqlen {} and lookahead {} with D = {d}",
             layout.seqlen,

@@ -3,29 +3,10 @@
 //! synthesizer finishes. (Only that thread counts: the test harness's own threads allocate
 //! when they please.)
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::{measure, Counting};
 use stylegestures_runtime::{Model, PoseFrame, Synthesizer};
-
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-thread_local! {
-    /// Whether this thread's allocations count (const-initialised: no allocation to read).
-    static COUNTED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTED.with(|c| c.get()) {
-            ALLOCS.fetch_add(1, Ordering::SeqCst);
-        }
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-}
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -44,19 +25,17 @@ fn no_allocation_per_frame() {
         poses += 1;
         checksum += p.features[0];
     };
-    let before = ALLOCS.load(Ordering::SeqCst);
-    COUNTED.with(|c| c.set(true));
-    for _ in 0..60 {
-        synth.push_control(&control, &mut sink).unwrap();
-    }
-    synth.reset();
-    for chunk in pcm.chunks(333) {
-        synth.push_pcm(chunk, &mut sink).unwrap();
-    }
-    synth.finish(&mut sink).unwrap();
-    COUNTED.with(|c| c.set(false));
-    let after = ALLOCS.load(Ordering::SeqCst);
-    assert_eq!(after - before, 0, "synthesis allocated");
+    let run = measure(|| {
+        for _ in 0..60 {
+            synth.push_control(&control, &mut sink).unwrap();
+        }
+        synth.reset();
+        for chunk in pcm.chunks(333) {
+            synth.push_pcm(chunk, &mut sink).unwrap();
+        }
+        synth.finish(&mut sink).unwrap();
+    });
+    assert_eq!(run.allocations, 0, "synthesis allocated");
     // Control frames are used as given (no padding): the last `lookahead` of them only look
     // ahead. One second of audio gives 21 centred frames, all posed after `finish`.
     let lookahead = model.sizes().lookahead;

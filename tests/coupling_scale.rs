@@ -62,9 +62,14 @@ fn round_trip_error(coupling: CouplingScale) -> f64 {
         .unwrap()
         .remove(0);
     let mut worst = 0f64;
-    for g in 0..generated {
-        for k in 0..d {
-            worst = worst.max((back[g][k] - z.data[g * d + k] as f64).abs());
+    assert_eq!(back.len(), generated);
+    assert!(
+        z.data.len() >= generated * d,
+        "a latent per generated value"
+    );
+    for (row, want) in back.iter().zip(z.data.chunks(d)) {
+        for (&got, &want) in row.iter().zip(want) {
+            worst = worst.max((got - want as f64).abs());
         }
     }
     worst

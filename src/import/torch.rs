@@ -117,14 +117,22 @@ pub fn load_state_dict_from_bytes(bytes: &[u8]) -> Result<StateDict> {
 /// [`load_state_dict`] on any seekable reader positioned anywhere (it is rewound first).
 pub fn load_state_dict_from_reader<R: Read + Seek>(mut reader: R) -> Result<StateDict> {
     sniff(&mut reader)?;
+    // No entry of a stored (uncompressed) archive holds more bytes than the archive itself:
+    // what a header claims beyond that is never allocated up front.
+    let archive_len = reader.seek(SeekFrom::End(0)).context("seeking")?;
+    reader.seek(SeekFrom::Start(0)).context("seeking")?;
     let mut zip = zip::ZipArchive::new(reader).context("not a readable zip archive")?;
+    let zip = &mut Archive {
+        zip: &mut zip,
+        len: archive_len,
+    };
 
-    let pkl_name = find_data_pkl(&zip)?;
+    let pkl_name = find_data_pkl(zip.zip)?;
     let prefix = pkl_name[..pkl_name.len() - "data.pkl".len()].to_string();
 
     let byteorder_name = format!("{prefix}byteorder");
-    if zip.index_for_name(&byteorder_name).is_some() {
-        let b = read_entry(&mut zip, &byteorder_name, 64)?;
+    if zip.zip.index_for_name(&byteorder_name).is_some() {
+        let b = read_entry(zip, &byteorder_name, 64)?;
         let s = String::from_utf8_lossy(&b);
         ensure!(
             s.trim() == "little",
@@ -133,13 +141,13 @@ pub fn load_state_dict_from_reader<R: Read + Seek>(mut reader: R) -> Result<Stat
         );
     }
 
-    let pkl = read_entry(&mut zip, &pkl_name, usize::MAX)?;
+    let pkl = read_entry(zip, &pkl_name, usize::MAX)?;
     let root = pickle::parse(&pkl).with_context(|| format!("parsing {pkl_name}"))?;
     drop(pkl);
 
     let dict = select_state_dict(&root)?;
     let specs = tensor_specs(dict)?;
-    build_tensors(&mut zip, &prefix, specs)
+    build_tensors(zip, &prefix, specs)
 }
 
 /// Reject what is clearly not a zip checkpoint with a useful message, then rewind.
@@ -187,17 +195,20 @@ fn find_data_pkl<R: Read + Seek>(zip: &zip::ZipArchive<R>) -> Result<String> {
     }
 }
 
-/// Read a whole entry, refusing more than `max` bytes.
-fn read_entry<R: Read + Seek>(
-    zip: &mut zip::ZipArchive<R>,
-    name: &str,
-    max: usize,
-) -> Result<Vec<u8>> {
-    let file = zip.by_name(name).with_context(|| {
+/// An open zip archive and its length in bytes.
+struct Archive<'a, R> {
+    zip: &'a mut zip::ZipArchive<R>,
+    len: u64,
+}
+
+/// Read a whole entry, refusing more than `max` bytes. The buffer starts at the entry's
+/// declared size, but never beyond the archive's length.
+fn read_entry<R: Read + Seek>(zip: &mut Archive<'_, R>, name: &str, max: usize) -> Result<Vec<u8>> {
+    let file = zip.zip.by_name(name).with_context(|| {
         format!("cannot open zip entry {name} (torch writes stored, uncompressed entries)")
     })?;
-    let declared = file.size();
-    let mut out = Vec::with_capacity(usize::try_from(declared).unwrap_or(0).min(max).min(1 << 26));
+    let declared = file.size().min(zip.len);
+    let mut out = Vec::with_capacity(usize::try_from(declared).unwrap_or(0).min(max));
     file.take((max as u64).saturating_add(1))
         .read_to_end(&mut out)
         .with_context(|| format!("reading zip entry {name}"))?;
@@ -536,7 +547,7 @@ fn gather(storage: &[f32], s: &TensorSpec, numel: usize) -> Vec<f32> {
 }
 
 fn build_tensors<R: Read + Seek>(
-    zip: &mut zip::ZipArchive<R>,
+    zip: &mut Archive<'_, R>,
     prefix: &str,
     specs: Vec<TensorSpec>,
 ) -> Result<StateDict> {

@@ -340,9 +340,9 @@ fn capture_noise_is_white_with_the_requested_sigma_and_nothing_else_changes() {
     }
     let (mut n, mut sum, mut sq, mut lag1) = (0.0, 0.0, 0.0, 0.0);
     for f in 0..a.frames() {
-        for c in 0..a.num_channels {
+        for (c, &is_rotation) in rot.iter().enumerate().take(a.num_channels) {
             let d = wrap(b.frame(f)[c] - a.frame(f)[c]);
-            if !rot[c] {
+            if !is_rotation {
                 assert!(
                     d.abs() < 1e-9,
                     "frame {f} channel {c}: not a rotation, changed by {d}"

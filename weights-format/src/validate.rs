@@ -131,7 +131,7 @@ fn count_names(names: &str) -> usize {
 }
 
 fn validate_features(f: &Features<'_>, sizes: &ModelSizes) -> Result<()> {
-    if f.fps == 0 || f.sample_rate == 0 || f.sample_rate % f.fps as u32 != 0 {
+    if f.fps == 0 || f.sample_rate == 0 || !f.sample_rate.is_multiple_of(f.fps as u32) {
         return Err(Error::BadFeatures(
             "sample_rate must be a positive multiple of fps",
         ));

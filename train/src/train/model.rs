@@ -196,6 +196,8 @@ fn block_len(t: usize) -> usize {
 }
 
 /// The recurrent state of one layer.
+// Two tensor handles against one: a few per step, never stored in bulk, so not boxed.
+#[allow(clippy::large_enum_variant)]
 enum State {
     Lstm { h: Tensor<2>, c: Tensor<2> },
     Gru { h: Tensor<2> },
