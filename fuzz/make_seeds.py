@@ -72,3 +72,27 @@ out("torch_checkpoint", "small_gru_cut_storages.pth", b.getvalue())
 out("blob_structured", "zeros", bytes(64))
 out("blob_structured", "ramp", bytes(range(256)))
 out("blob_structured", "mixed", bytes((i * 37 + 11) % 256 for i in range(2048)))
+
+# The smallest training checkpoint (pose 2, control 1, one LSTM step of hidden 1, no
+# optimiser state), in the layout of train/src/train/checkpoint.rs.
+import json
+tensors = [("0.actnorm_bias", 2), ("0.actnorm_logs", 2), ("0.log_s", 2), ("0.l", 4), ("0.u", 4)]
+for i, w_ih in enumerate([20, 4]):
+    tensors += [(f"0.rnn{i}.w_ih", w_ih), (f"0.rnn{i}.w_hh", 4), (f"0.rnn{i}.b_ih", 4), (f"0.rnn{i}.b_hh", 4)]
+tensors += [("0.out_w", 2), ("0.out_b", 2)]
+header = {
+    "format": "stylegestures-train-checkpoint", "step": 3, "rng_state": 1, "rng_inc": 3,
+    "config": {"k": 1, "hidden": 1, "seqlen": 1, "lookahead": 0},
+    "pose_dim": 2, "control_dim": 1, "seqlen": 1, "lookahead": 0, "hidden": 1, "cell": "lstm",
+    "student_df": 0.0,
+    "steps": [{"perm": [1, 0], "sign_s": [1.0, -1.0], "initialised": True, "layers": 2}],
+    "tensors": [list(t) for t in tensors], "optimizer_bytes": 0,
+}
+hj = json.dumps(header, separators=(",", ":")).encode()
+values = [((i * 7) % 11 - 5) / 10 for i in range(sum(n for _, n in tensors))]
+out("training_checkpoint", "minimal.sgtrain",
+    b"SGTRAIN2" + struct.pack("<Q", len(hj)) + hj + struct.pack("<%df" % len(values), *values))
+# fuzz/seeds/training_checkpoint/k1_h1_after_2_steps.sgtrain (with burn's optimiser record)
+# is not written here: it is a real run's checkpoint, from `stylegestures-train make-demo-data
+# demo --files 2 --seconds 9 --procedural` and `train --data demo --out run` with k 1,
+# hidden 1, seqlen 1, lookahead 0, batch_size 2, steps 2.

@@ -676,16 +676,20 @@ impl Bvh {
     /// Read and parse a file; the error names the file.
     pub fn from_file(path: impl AsRef<Path>) -> anyhow::Result<Bvh> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| anyhow::anyhow!("reading BVH file {}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            if e.kind() == std::io::ErrorKind::InvalidData {
+                anyhow::anyhow!("{}: not a BVH file (not UTF-8 text)", path.display())
+            } else {
+                anyhow::anyhow!("reading BVH file {}: {e}", path.display())
+            }
+        })?;
         Bvh::parse(&text).map_err(|e| anyhow::anyhow!("parsing BVH file {}: {e}", path.display()))
     }
 
-    /// Write to a file.
+    /// Write to a file (atomically: a reader never sees half of it).
     pub fn write_file(&self, path: impl AsRef<Path>) -> anyhow::Result<()> {
         let path = path.as_ref();
-        std::fs::write(path, self.to_bvh_string())
-            .map_err(|e| anyhow::anyhow!("writing BVH file {}: {e}", path.display()))
+        crate::fsutil::write_atomic(path, self.to_bvh_string().as_bytes())
     }
 
     /// Number of frames (0 when there are no channels).

@@ -62,6 +62,13 @@ impl FlowParams {
         self.seqlen * self.pose_dim + (self.seqlen + 1 + self.lookahead) * self.control_dim
     }
 
+    /// [`Self::cond_dim`], or `None` where it overflows (dimensions read from a file).
+    pub fn checked_cond_dim(&self) -> Option<usize> {
+        let past = self.seqlen.checked_mul(self.pose_dim)?;
+        let window = self.seqlen.checked_add(1)?.checked_add(self.lookahead)?;
+        past.checked_add(window.checked_mul(self.control_dim)?)
+    }
+
     pub fn layers(&self) -> usize {
         self.steps.first().map_or(0, |s| s.layers.len())
     }
@@ -76,14 +83,14 @@ impl FlowParams {
         ensure!(self.seqlen >= 1, "seqlen must be at least 1");
         ensure!(self.hidden >= 1, "hidden must be at least 1");
         ensure!(!self.steps.is_empty(), "a flow needs at least one step");
-        let gates = self.hidden
-            * match self.cell {
-                CellType::Lstm => 4,
-                CellType::Gru => 3,
-            };
+        // The dimensions may come from a file: every size below is computed with checks.
+        let overflow = || anyhow::anyhow!("the flow's dimensions overflow");
+        let mul = |a: usize, b: usize| a.checked_mul(b).ok_or_else(overflow);
+        let gates = mul(self.hidden, self.cell.gates())?;
         let (z1, z2) = (d / 2, d - d / 2);
-        let first_in = z1
-            .checked_add(self.cond_dim())
+        let first_in = self
+            .checked_cond_dim()
+            .and_then(|c| c.checked_add(z1))
             .ok_or_else(|| anyhow::anyhow!("conditioning size overflows"))?;
         let layers = self.layers();
         ensure!(
@@ -119,22 +126,22 @@ impl FlowParams {
                 );
                 seen[j] = true;
             }
-            check(k, "l", st.l.len(), d * d)?;
-            check(k, "u", st.u.len(), d * d)?;
+            check(k, "l", st.l.len(), mul(d, d)?)?;
+            check(k, "u", st.u.len(), mul(d, d)?)?;
             for (i, l) in st.layers.iter().enumerate() {
                 let input = if i == 0 { first_in } else { self.hidden };
-                check(k, &format!("rnn{i}.w_ih"), l.w_ih.len(), gates * input)?;
+                check(k, &format!("rnn{i}.w_ih"), l.w_ih.len(), mul(gates, input)?)?;
                 check(
                     k,
                     &format!("rnn{i}.w_hh"),
                     l.w_hh.len(),
-                    gates * self.hidden,
+                    mul(gates, self.hidden)?,
                 )?;
                 check(k, &format!("rnn{i}.b_ih"), l.b_ih.len(), gates)?;
                 check(k, &format!("rnn{i}.b_hh"), l.b_hh.len(), gates)?;
             }
-            check(k, "out_w", st.out_w.len(), 2 * z2 * self.hidden)?;
-            check(k, "out_b", st.out_b.len(), 2 * z2)?;
+            check(k, "out_w", st.out_w.len(), mul(mul(2, z2)?, self.hidden)?)?;
+            check(k, "out_b", st.out_b.len(), mul(2, z2)?)?;
         }
         Ok(())
     }

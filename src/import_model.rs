@@ -121,6 +121,17 @@ pub fn skeleton_from_bvh(
 pub fn import_torch(checkpoint: &Path, opts: &ImportOptions) -> Result<Vec<u8>> {
     let hp = Hparams::from_file(&opts.hparams)?;
     let sd = load_state_dict(checkpoint)?;
+    // Every weight of the model must be a number; found here, the state dict's own name
+    // says which (later, folded into the flow, it would not).
+    if let Some((name, _)) = sd
+        .iter()
+        .find(|(_, t)| t.data.iter().any(|v| !v.is_finite()))
+    {
+        bail!(
+            "{}: tensor `{name}` holds NaN or infinity",
+            checkpoint.display()
+        );
+    }
     let layout = TorchLayout {
         cell: match hp.network_model {
             NetworkModel::Lstm => CellType::Lstm,
@@ -138,17 +149,19 @@ pub fn import_torch(checkpoint: &Path, opts: &ImportOptions) -> Result<Vec<u8>> 
         flow_from_state_dict(&get, layout).with_context(|| format!("{}", checkpoint.display()))?;
     if flow.steps.len() != hp.k {
         bail!(
-            "{}: checkpoint has {} flow steps, hparams say K = {}",
+            "{}: checkpoint has {} flow steps, {} says K = {}",
             checkpoint.display(),
             flow.steps.len(),
+            opts.hparams.display(),
             hp.k
         );
     }
     if flow.hidden != hp.hidden_channels {
         bail!(
-            "{}: checkpoint has hidden size {}, hparams say {}",
+            "{}: checkpoint has hidden size {}, {} says {}",
             checkpoint.display(),
             flow.hidden,
+            opts.hparams.display(),
             hp.hidden_channels
         );
     }

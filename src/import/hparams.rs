@@ -11,6 +11,10 @@
 use std::path::Path;
 
 use anyhow::{anyhow, bail, ensure, Context, Result};
+
+const MAX_HIDDEN: usize = 1 << 16;
+/// Past poses or future control frames: far more than any model uses (5 and 20).
+const MAX_CONTEXT_FRAMES: usize = 10_000;
 use serde_json::{Map, Value};
 
 /// Coupling network type (`Glow.network_model`).
@@ -72,6 +76,9 @@ pub const DEFAULT_STUDENT_T_DF: f64 = 50.0;
 impl Hparams {
     /// Parse hparams JSON: the bare hparams object, or any object with an `"hparams"` key
     /// holding it (such as a fixture's config.json).
+    /// The largest `Glow.hidden_channels` accepted (the GENEA entry has 512).
+    pub const MAX_HIDDEN_CHANNELS: usize = MAX_HIDDEN;
+
     pub fn from_json_str(s: &str) -> Result<Hparams> {
         let v: Value = serde_json::from_str(s).context("hparams are not valid JSON")?;
         Self::from_json_value(&v)
@@ -80,7 +87,13 @@ impl Hparams {
     /// Read and parse an hparams (or config) JSON file; errors name the file.
     pub fn from_file(path: &Path) -> Result<Hparams> {
         let inner = || -> Result<Hparams> {
-            let s = std::fs::read_to_string(path).context("cannot read file")?;
+            let s = std::fs::read_to_string(path).map_err(|e| {
+                if e.kind() == std::io::ErrorKind::InvalidData {
+                    anyhow!("not a JSON file (not UTF-8 text)")
+                } else {
+                    anyhow!(e).context("cannot read file")
+                }
+            })?;
             Self::from_json_str(&s)
         };
         inner().with_context(|| format!("reading hparams {}", path.display()))
@@ -113,8 +126,16 @@ impl Hparams {
 
         let hidden_channels = req_usize(glow, "Glow", "hidden_channels")?;
         let k = req_usize(glow, "Glow", "K")?;
-        ensure!(hidden_channels > 0, "Glow.hidden_channels must be positive");
-        ensure!(k > 0, "Glow.K must be positive");
+        // Far beyond any trained model, and what the weight blob can hold.
+        ensure!(
+            (1..=MAX_HIDDEN).contains(&hidden_channels),
+            "Glow.hidden_channels is {hidden_channels}; expected 1 to {MAX_HIDDEN}"
+        );
+        ensure!(
+            (1..=stylegestures_weights::MAX_STEPS).contains(&k),
+            "Glow.K is {k}; expected 1 to {}",
+            stylegestures_weights::MAX_STEPS
+        );
 
         let network_model = match opt_str(glow, "Glow", "network_model")?.unwrap_or("LSTM") {
             s if s.eq_ignore_ascii_case("lstm") => NetworkModel::Lstm,
@@ -183,6 +204,18 @@ impl Hparams {
         let framerate = opt_usize(data, "Data", "framerate")?.unwrap_or(20);
         let framerate =
             u32::try_from(framerate).map_err(|_| anyhow!("Data.framerate is too large"))?;
+        ensure!(
+            (1..=1000).contains(&framerate),
+            "Data.framerate is {framerate}; expected 1 to 1000 frames per second"
+        );
+        let seqlen = opt_usize(data, "Data", "seqlen")?.unwrap_or(5);
+        let n_lookahead = opt_usize(data, "Data", "n_lookahead")?.unwrap_or(20);
+        for (name, frames) in [("seqlen", seqlen), ("n_lookahead", n_lookahead)] {
+            ensure!(
+                frames <= MAX_CONTEXT_FRAMES,
+                "Data.{name} is {frames}; expected at most {MAX_CONTEXT_FRAMES} frames"
+            );
+        }
 
         Ok(Hparams {
             hidden_channels,
@@ -195,8 +228,8 @@ impl Hparams {
             flow_permutation,
             lu_decomposed,
             framerate,
-            seqlen: opt_usize(data, "Data", "seqlen")?.unwrap_or(5),
-            n_lookahead: opt_usize(data, "Data", "n_lookahead")?.unwrap_or(20),
+            seqlen,
+            n_lookahead,
             dropout: opt_f64(data, "Data", "dropout")?.unwrap_or(0.4),
             optimizer: opt_str(optim, "Optim", "name")?
                 .unwrap_or("adam")

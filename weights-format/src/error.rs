@@ -43,8 +43,12 @@ impl fmt::Display for Error {
                 crate::OLDEST_FORMAT_VERSION,
                 crate::FORMAT_VERSION
             ),
-            Error::ChecksumMismatch => f.write_str("weight blob is corrupt (CRC-32 mismatch)"),
-            Error::Decode => f.write_str("weight blob could not be decoded"),
+            Error::ChecksumMismatch => {
+                f.write_str("weight blob is damaged or truncated (CRC-32 mismatch)")
+            }
+            Error::Decode => f.write_str(
+                "weight blob could not be decoded (a damaged layout or a header value out of range)",
+            ),
             Error::TrailingBytes => f.write_str("weight blob has trailing bytes"),
             Error::Encode => f.write_str("weight blob could not be encoded"),
             Error::BadDimensions(what) => write!(f, "bad model dimensions: {what}"),

@@ -180,8 +180,13 @@ impl Checkpoint {
                 .with_context(|| format!("checkpoint truncated (tensor {name})"))?;
             let v: Vec<f32> = b[pos..end]
                 .chunks_exact(4)
-                .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
                 .collect();
+            // A diverged run's parameters are of no use to resume or export.
+            ensure!(
+                v.iter().all(|x| x.is_finite()),
+                "checkpoint tensor {name} holds NaN or infinity"
+            );
             map.insert(name.clone(), v);
             pos = end;
         }

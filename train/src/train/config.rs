@@ -147,8 +147,13 @@ impl TrainConfig {
     /// Reads a TOML config, or the original StyleGestures hparams JSON (`.json`, or any file
     /// whose first non-blank character is `{`).
     pub fn from_file(path: &Path) -> Result<TrainConfig> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("{}: cannot read config", path.display()))?;
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            if e.kind() == std::io::ErrorKind::InvalidData {
+                anyhow::anyhow!("{}: not a config file (not UTF-8 text)", path.display())
+            } else {
+                anyhow::anyhow!(e).context(format!("{}: cannot read config", path.display()))
+            }
+        })?;
         let is_json = path
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("json"))
@@ -165,7 +170,34 @@ impl TrainConfig {
     }
 
     pub fn from_toml_str(s: &str) -> Result<TrainConfig> {
-        let cfg: TrainConfig = toml::from_str(s).context("invalid TOML training config")?;
+        // toml's own message spans several lines (a snippet with a caret): one line here.
+        let cfg: TrainConfig = toml::from_str(s).map_err(|e| {
+            let at = match e.span() {
+                Some(span) => {
+                    let before = &s[..span.start.min(s.len())];
+                    let line = before.matches('\n').count() + 1;
+                    let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+                    format!(" at line {line}, column {column}")
+                }
+                None => String::new(),
+            };
+            // The explanation: the lines of the full message that are not its heading or
+            // the snippet (`  |`, `2 | hidden =`).
+            let full = e.to_string();
+            let why: Vec<&str> = full
+                .lines()
+                .skip(1)
+                .map(str::trim)
+                .filter(|l| !l.is_empty() && !l.contains('|'))
+                .collect();
+            let why = match (why.is_empty(), e.message().trim()) {
+                (false, _) => why.join("; "),
+                // toml says nothing for a value cut off at the end of the file.
+                (true, "") => "a value is missing or incomplete".to_string(),
+                (true, m) => m.to_string(),
+            };
+            anyhow::anyhow!("invalid TOML{at}: {why}")
+        })?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -239,8 +271,27 @@ impl TrainConfig {
     }
 
     pub fn validate(&self) -> Result<()> {
-        anyhow::ensure!(self.k > 0, "k must be positive");
-        anyhow::ensure!(self.hidden > 0, "hidden must be positive");
+        // Upper bounds far beyond any trained model (the GENEA entry: k 16, hidden 512, batch
+        // 80, window 95), so that a typo cannot ask for terabytes; k as the blob allows.
+        let max_k = stylegestures_weights::MAX_STEPS;
+        anyhow::ensure!(
+            (1..=max_k).contains(&self.k),
+            "k is {}; expected 1 to {max_k}",
+            self.k
+        );
+        anyhow::ensure!(
+            (1..=1 << 16).contains(&self.hidden),
+            "hidden is {}; expected 1 to 65536",
+            self.hidden
+        );
+        for (name, v) in [
+            ("seqlen", self.seqlen),
+            ("lookahead", self.lookahead),
+            ("batch_size", self.batch_size),
+            ("window", self.window),
+        ] {
+            anyhow::ensure!(v <= 100_000, "{name} is {v}; expected at most 100000");
+        }
         anyhow::ensure!(
             self.seqlen > 0,
             "seqlen must be at least 1 (the flow conditions on past poses)"
