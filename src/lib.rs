@@ -21,6 +21,8 @@ pub mod likelihood;
 pub mod motion_stats;
 pub mod npyio;
 pub mod pose;
+pub mod progress;
+pub mod render;
 pub mod rotation;
 pub mod stdout;
 pub mod synthesis;

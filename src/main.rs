@@ -62,6 +62,27 @@ enum Command {
         /// Write the standardised poses ((N - F) x D .npy) here.
         #[arg(long)]
         raw_out: Option<PathBuf>,
+        /// Also draw the motion: OUT.mp4 (with the speech; needs the system ffmpeg) or
+        /// OUT.gif, as `render` does.
+        #[arg(long, requires = "speech")]
+        render: Option<PathBuf>,
+    },
+    /// Draw a BVH's skeleton (forward kinematics, anti-aliased) at its frame rate:
+    /// MOTION.bvh -> OUT.mp4 (H.264, the speech as AAC, via the system ffmpeg) or OUT.gif.
+    Render {
+        motion: PathBuf,
+        /// The speech to put in the video (MP4 only).
+        #[arg(long)]
+        audio: Option<PathBuf>,
+        /// Output: .mp4 or .gif.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// A side view next to the front view.
+        #[arg(long)]
+        side: bool,
+        /// Picture height in pixels (each view is 3/4 as wide).
+        #[arg(long, default_value_t = 480, value_parser = clap::value_parser!(u16).range(64..=2160))]
+        height: u16,
     },
     /// Log-mel features of a WAV (frames x 27, natural log), as the model sees them before standardising.
     Features {
@@ -185,6 +206,7 @@ fn run(cli: Cli) -> Result<()> {
             control_npy,
             z_npy,
             raw_out,
+            render,
         } => {
             let bytes = synthesis::load_model_bytes(model.as_deref())?;
             let m = synthesis::model(&bytes)?;
@@ -210,6 +232,10 @@ fn run(cli: Cli) -> Result<()> {
                 let text = stylegestures::bvh_out::poses_to_bvh(&m, &poses)?;
                 fsutil::write_atomic(out, text.as_bytes())?;
                 eprintln!("wrote {} frames to {}", poses.frames(), out.display());
+                if let Some(video) = &render {
+                    let bvh = stylegestures::bvh::Bvh::parse(&text)?;
+                    render_motion(&bvh, speech.as_deref(), video, false, 480)?;
+                }
             } else if raw_out.is_none() {
                 bail!("give an output: -o OUT.bvh and/or --raw-out P.npy");
             }
@@ -227,6 +253,16 @@ fn run(cli: Cli) -> Result<()> {
             let mel = stylegestures::audio::log_mel(&audio, &cfg)
                 .with_context(|| format!("{}", speech.display()))?;
             npyio::write_npy(&output, &[mel.len() / cfg.n_mels, cfg.n_mels], &mel)?;
+        }
+        Command::Render {
+            motion,
+            audio,
+            output,
+            side,
+            height,
+        } => {
+            let bvh = stylegestures::bvh::Bvh::from_file(&motion)?;
+            render_motion(&bvh, audio.as_deref(), &output, side, height as usize)?;
         }
         Command::Evaluate {
             model,
@@ -364,6 +400,30 @@ fn run(cli: Cli) -> Result<()> {
             }
         }
     }
+    Ok(())
+}
+
+/// `render` and `synth --render`: draws `bvh` into `out` with a progress bar.
+fn render_motion(
+    bvh: &stylegestures::bvh::Bvh,
+    audio: Option<&std::path::Path>,
+    out: &std::path::Path,
+    side: bool,
+    height: usize,
+) -> Result<()> {
+    let opts = stylegestures::render::RenderOptions { height, side };
+    let bar = stylegestures::progress::bar(bvh.frames() as u64, "drawing");
+    let done = stylegestures::render::encode::render_file(bvh, audio, out, opts, &mut |f| {
+        bar.set_position(f as u64)
+    })?;
+    bar.finish_and_clear();
+    eprintln!(
+        "drew {} frames ({}x{}) to {}",
+        done.frames,
+        done.width,
+        done.height,
+        out.display()
+    );
     Ok(())
 }
 

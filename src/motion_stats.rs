@@ -5,43 +5,51 @@ use crate::bvh::Bvh;
 use glam::{DQuat, DVec3};
 
 /// World position of every joint in every frame (`[frame][joint]`, the BVH's units).
+pub fn joint_positions(bvh: &Bvh) -> Vec<Vec<DVec3>> {
+    (0..bvh.frames())
+        .map(|f| {
+            world_transforms(bvh, f)
+                .into_iter()
+                .map(|(p, _)| p)
+                .collect()
+        })
+        .collect()
+}
+
+/// World position and rotation of every joint in frame `f`.
 ///
 /// Each joint's local transform is its offset (the root's position channels replace it;
 /// another joint's position channels add to it) and its rotation channels applied in the
 /// listed order (intrinsic); a child's position is its parent's plus the parent's world
 /// rotation applied to the child's local translation.
-pub fn joint_positions(bvh: &Bvh) -> Vec<Vec<DVec3>> {
-    (0..bvh.frames())
-        .map(|f| {
-            let row = bvh.frame(f);
-            let mut world_rot: Vec<DQuat> = Vec::with_capacity(bvh.joints.len());
-            let mut world_pos: Vec<DVec3> = Vec::with_capacity(bvh.joints.len());
-            for (j, joint) in bvh.joints.iter().enumerate() {
-                let mut local = DVec3::from_array(joint.offset);
-                let mut rot = DQuat::IDENTITY;
-                for (k, ch) in joint.channels.iter().enumerate() {
-                    let v = row.get(joint.channel_start + k).copied().unwrap_or(0.0);
-                    if ch.is_position() {
-                        let axis = ch.axis().index();
-                        local[axis] = if joint.parent.is_none() {
-                            v
-                        } else {
-                            local[axis] + v
-                        };
-                    } else {
-                        rot *= crate::rotation::axis_quat(ch.axis(), v);
-                    }
-                }
-                let (pos, r) = match joint.parent.filter(|&p| p < j) {
-                    None => (local, rot),
-                    Some(p) => (world_pos[p] + world_rot[p] * local, world_rot[p] * rot),
+pub fn world_transforms(bvh: &Bvh, f: usize) -> Vec<(DVec3, DQuat)> {
+    let row = bvh.frame(f);
+    let mut world: Vec<(DVec3, DQuat)> = Vec::with_capacity(bvh.joints.len());
+    for (j, joint) in bvh.joints.iter().enumerate() {
+        let mut local = DVec3::from_array(joint.offset);
+        let mut rot = DQuat::IDENTITY;
+        for (k, ch) in joint.channels.iter().enumerate() {
+            let v = row.get(joint.channel_start + k).copied().unwrap_or(0.0);
+            if ch.is_position() {
+                let axis = ch.axis().index();
+                local[axis] = if joint.parent.is_none() {
+                    v
+                } else {
+                    local[axis] + v
                 };
-                world_pos.push(pos);
-                world_rot.push(r);
+            } else {
+                rot *= crate::rotation::axis_quat(ch.axis(), v);
             }
-            world_pos
-        })
-        .collect()
+        }
+        world.push(match joint.parent.filter(|&p| p < j) {
+            None => (local, rot),
+            Some(p) => {
+                let (pp, pr) = world[p];
+                (pp + pr * local, pr * rot)
+            }
+        });
+    }
+    world
 }
 
 /// `positions` relative to the root joint (joint 0) of each frame.

@@ -73,13 +73,15 @@ fn wav_headers_that_claim_gigabytes() {
     let ok = within_budget(
         "WAV claiming 4 GB of samples",
         &wav(0xFFFF_FFF0, &samples),
-        |b| stylegestures::audio::parse_wav(b),
+        stylegestures::audio::parse_wav,
     );
     assert!(!ok, "a WAV shorter than its header is an error");
     // An honest file of the same size parses within the same budget.
-    assert!(within_budget("honest WAV", &wav(2000, &samples), |b| {
-        stylegestures::audio::parse_wav(b)
-    }));
+    assert!(within_budget(
+        "honest WAV",
+        &wav(2000, &samples),
+        stylegestures::audio::parse_wav
+    ));
 }
 
 /// A BVH of `joints` chained joints (3 rotation channels each) that claims `frames` frames,
@@ -107,7 +109,7 @@ fn bvh(joints: usize, frames: u64, body: &str) -> Vec<u8> {
 fn bvh_headers_that_claim_2_to_the_40_frames() {
     let parse = |b: &[u8]| stylegestures::bvh::Bvh::parse(std::str::from_utf8(b).unwrap());
     // Two real frames under a claim of 2^40.
-    let two = format!("{0}\n{0}\n", vec!["0"; 3].join(" "));
+    let two = format!("{0}\n{0}\n", ["0"; 3].join(" "));
     within_budget("BVH claiming 2^40 frames", &bvh(1, HUGE, &two), parse);
     // Many joints and many short lines: a buffer sized lines x channels would be huge.
     let lines = "\n".repeat(200_000);
