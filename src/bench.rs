@@ -7,7 +7,7 @@ use anyhow::{anyhow, Result};
 use serde_json::json;
 use std::time::Instant;
 use stylegestures_runtime::rng::Pcg32;
-use stylegestures_runtime::{Model, Synthesizer};
+use stylegestures_runtime::Model;
 use stylegestures_weights::{CellType, PadMode, Prior};
 
 /// The reference shapes: 45 pose and 27 control features, 5 past poses, 20 future control
@@ -162,13 +162,10 @@ pub fn bench(
     warmup: usize,
 ) -> Result<BenchResult> {
     let s = *model.sizes();
-    let mut arena = vec![0f32; model.arena_len()];
-    let mut synth = Synthesizer::new(model, &mut arena, 1).map_err(|e| anyhow!("{e}"))?;
     let mut rng = Pcg32::new(99);
     let mut spare = None;
     let mut control = vec![0f32; s.control];
     let mut pcm = vec![0f32; model.mel_config().hop];
-    let mut times = Vec::with_capacity(frames);
     let generated = std::cell::Cell::new(0usize);
     let mut sink = |p: stylegestures_runtime::PoseFrame<'_>| {
         if p.generated {
@@ -177,31 +174,35 @@ pub fn bench(
     };
     // Only pushes that generate a frame through the flow are timed, after `warmup` of them
     // (before, the windows fill and, from PCM, the front end's centred STFT).
-    let mut pushes = 0usize;
-    while times.len() < frames {
-        let before = generated.get();
-        // The input is made before the clock starts.
-        match input {
-            BenchInput::Control => control.iter_mut().for_each(|c| *c = rng.normal(&mut spare)),
-            BenchInput::Pcm => pcm
-                .iter_mut()
-                .for_each(|v| *v = 0.1 * rng.normal(&mut spare)),
+    let mut times = Vec::with_capacity(frames);
+    crate::synthesis::with_synthesizer(model, 1, model.default_temperature(), |synth| {
+        let mut pushes = 0usize;
+        while times.len() < frames {
+            let before = generated.get();
+            // The input is made before the clock starts.
+            match input {
+                BenchInput::Control => control.iter_mut().for_each(|c| *c = rng.normal(&mut spare)),
+                BenchInput::Pcm => pcm
+                    .iter_mut()
+                    .for_each(|v| *v = 0.1 * rng.normal(&mut spare)),
+            }
+            let t0 = Instant::now();
+            match input {
+                BenchInput::Control => synth.push_control(&control, &mut sink),
+                BenchInput::Pcm => synth.push_pcm(&pcm, &mut sink),
+            }
+            .map_err(|e| anyhow!("{e}"))?;
+            let dt = t0.elapsed().as_secs_f64() * 1e3;
+            pushes += 1;
+            if generated.get() > before && generated.get() > warmup {
+                times.push(dt);
+            }
+            if pushes > 10 * (s.seqlen + s.lookahead + warmup + frames) + 1000 {
+                anyhow::bail!("the synthesizer stopped producing frames");
+            }
         }
-        let t0 = Instant::now();
-        match input {
-            BenchInput::Control => synth.push_control(&control, &mut sink),
-            BenchInput::Pcm => synth.push_pcm(&pcm, &mut sink),
-        }
-        .map_err(|e| anyhow!("{e}"))?;
-        let dt = t0.elapsed().as_secs_f64() * 1e3;
-        pushes += 1;
-        if generated.get() > before && generated.get() > warmup {
-            times.push(dt);
-        }
-        if pushes > 10 * (s.seqlen + s.lookahead + warmup + frames) + 1000 {
-            anyhow::bail!("the synthesizer stopped producing frames");
-        }
-    }
+        Ok(())
+    })?;
     times.sort_by(|a, b| a.total_cmp(b));
     let median = percentile(&times, 0.5);
     let frame_ms = 1000.0 / model.blob().features.fps as f64;

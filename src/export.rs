@@ -1,6 +1,7 @@
 //! Folding and quantising [`FlowParams`] into a weight blob.
 
-use crate::flow_params::{linalg, FlowParams};
+use crate::flow_params::FlowParams;
+use crate::linalg;
 use anyhow::{bail, ensure, Result};
 use stylegestures_weights as sw;
 use sw::{Blob, DType, OwnedTensor};
@@ -48,14 +49,15 @@ impl BlobMeta {
         pose_dim: usize,
         control_dim: usize,
     ) -> Self {
-        let power_floor = 1e-10f32;
+        use crate::features as f;
+        let power_floor = f::POWER_FLOOR;
         BlobMeta {
             sample_rate,
-            fps: 20,
-            n_fft: 2048,
-            n_mels: 27,
-            fmin: 0.0,
-            fmax: 8000.0,
+            fps: f::FPS as u16,
+            n_fft: f::N_FFT as u32,
+            n_mels: f::N_MELS as u16,
+            fmin: f::FMIN,
+            fmax: f::FMAX,
             pad,
             power_floor,
             pose_names: Vec::new(),

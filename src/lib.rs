@@ -18,6 +18,7 @@ pub mod import;
 pub mod import_model;
 pub mod inspect;
 pub mod likelihood;
+pub mod linalg;
 pub mod motion_stats;
 pub mod npyio;
 pub mod pose;

@@ -48,6 +48,23 @@ impl Poses {
     }
 }
 
+/// Runs `f` with a synthesizer on `model` (seeded with `seed`, at `temperature`) in an arena
+/// on the heap: the host's stand-in for the static buffer a device would give it.
+pub fn with_synthesizer<T>(
+    model: &Model<'_>,
+    seed: u64,
+    temperature: f32,
+    f: impl FnOnce(&mut Synthesizer<'_, '_>) -> Result<T>,
+) -> Result<T> {
+    let mut arena = vec![0f32; model.arena_len()];
+    let mut synth =
+        Synthesizer::new(model, &mut arena, seed).map_err(|e| anyhow::anyhow!("{e}"))?;
+    synth
+        .set_temperature(temperature)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    f(&mut synth)
+}
+
 /// Synthesises from audio: resampled to the model's rate, then PCM through the runtime's
 /// front end in 50 ms chunks, and finished so the last second is not lost.
 pub fn synth_audio(model: &Model<'_>, audio: &Audio, seed: u64, temperature: f32) -> Result<Poses> {
@@ -57,26 +74,22 @@ pub fn synth_audio(model: &Model<'_>, audio: &Audio, seed: u64, temperature: f32
     } else {
         std::borrow::Cow::Owned(resample(&audio.samples, audio.sample_rate, rate))
     };
-    let mut arena = vec![0f32; model.arena_len()];
-    let mut synth =
-        Synthesizer::new(model, &mut arena, seed).map_err(|e| anyhow::anyhow!("{e}"))?;
-    synth
-        .set_temperature(temperature)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
     let mut out = Poses {
         dim: model.sizes().pose,
         standardised: Vec::new(),
         features: Vec::new(),
     };
-    let chunk = (rate as usize / 20).max(1);
-    for c in samples.chunks(chunk) {
+    with_synthesizer(model, seed, temperature, |synth| {
+        let chunk = (rate as usize / 20).max(1);
+        for c in samples.chunks(chunk) {
+            synth
+                .push_pcm(c, &mut |p| out.collect(p))
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+        }
         synth
-            .push_pcm(c, &mut |p| out.collect(p))
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-    }
-    synth
-        .finish(&mut |p| out.collect(p))
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+            .finish(&mut |p| out.collect(p))
+            .map_err(|e| anyhow::anyhow!("{e}"))
+    })?;
     Ok(out)
 }
 
@@ -120,29 +133,26 @@ pub fn synth_control(
             );
         }
     }
-    let mut arena = vec![0f32; model.arena_len()];
-    let mut synth =
-        Synthesizer::new(model, &mut arena, seed).map_err(|e| anyhow::anyhow!("{e}"))?;
-    synth
-        .set_temperature(temperature)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
     let mut out = Poses {
         dim: s.pose,
         standardised: Vec::new(),
         features: Vec::new(),
     };
-    let mut used = 0usize;
-    for i in 0..n {
-        let frame = control.row(i);
-        let r = match latents {
-            Some(z) if synth.next_consumes_latent() => {
-                let latent = &z.data[used * s.pose..(used + 1) * s.pose];
-                used += 1;
-                synth.push_control_with_latent(frame, latent, &mut |p| out.collect(p))
-            }
-            _ => synth.push_control(frame, &mut |p| out.collect(p)),
-        };
-        r.map_err(|e| anyhow::anyhow!("control frame {i}: {e}"))?;
-    }
+    with_synthesizer(model, seed, temperature, |synth| {
+        let mut used = 0usize;
+        for i in 0..n {
+            let frame = control.row(i);
+            let r = match latents {
+                Some(z) if synth.next_consumes_latent() => {
+                    let latent = &z.data[used * s.pose..(used + 1) * s.pose];
+                    used += 1;
+                    synth.push_control_with_latent(frame, latent, &mut |p| out.collect(p))
+                }
+                _ => synth.push_control(frame, &mut |p| out.collect(p)),
+            };
+            r.map_err(|e| anyhow::anyhow!("control frame {i}: {e}"))?;
+        }
+        Ok(())
+    })?;
     Ok(out)
 }

@@ -27,6 +27,12 @@ impl From<stylegestures_weights::Error> for Error {
     }
 }
 
+impl From<stylegestures_weights::size::SizeOverflow> for Error {
+    fn from(_: stylegestures_weights::size::SizeOverflow) -> Self {
+        Error::SizeOverflow
+    }
+}
+
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {

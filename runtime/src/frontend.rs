@@ -28,6 +28,7 @@
 //! All arithmetic is f32 (the target has a single-precision FPU); against librosa's
 //! float64 pipeline the log-mel error stays below 1e-4 on the reference recordings.
 
+use crate::arena::take;
 use crate::{Error, Result};
 use stylegestures_weights::{Features, PadMode};
 
@@ -271,13 +272,6 @@ impl Layout {
             .try_fold(0usize, |acc, &p| acc.checked_add(p))
             .ok_or(Error::SizeOverflow)
     }
-}
-
-/// Splits the first `len` values off `rest`.
-fn take<'a>(rest: &mut &'a mut [f32], len: usize) -> &'a mut [f32] {
-    let (head, tail) = core::mem::take(rest).split_at_mut(len);
-    *rest = tail;
-    head
 }
 
 // ---------------------------------------------------------------------------------------

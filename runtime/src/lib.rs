@@ -4,6 +4,7 @@
 #![no_std]
 #![forbid(unsafe_code)]
 
+mod arena;
 mod error;
 mod flow;
 pub mod frontend;

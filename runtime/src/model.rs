@@ -1,8 +1,9 @@
 //! A loaded model: the validated blob view plus the sizes the synthesizer needs.
 
 use crate::frontend::{MelConfig, MelFrontend};
-use crate::{Error, Result};
+use crate::Result;
 use stylegestures_kernels::Kernels;
+use stylegestures_weights::size::{add, mul};
 use stylegestures_weights::{Blob, CellType, ModelSizes, Prior};
 
 /// A validated, zero-copy view of a weight blob.
@@ -34,13 +35,6 @@ pub(crate) struct ArenaLayout {
     pub activations: usize,
     pub frontend: usize,
     pub total: usize,
-}
-
-fn add(a: usize, b: usize) -> Result<usize> {
-    a.checked_add(b).ok_or(Error::SizeOverflow)
-}
-fn mul(a: usize, b: usize) -> Result<usize> {
-    a.checked_mul(b).ok_or(Error::SizeOverflow)
 }
 
 impl ArenaLayout {

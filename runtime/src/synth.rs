@@ -1,5 +1,6 @@
 //! The streaming synthesizer: control frames (or PCM) in, one pose per control frame out.
 
+use crate::arena::take;
 use crate::flow::{reverse_step, StepScratch};
 use crate::frontend::MelFrontend;
 use crate::linear::{vector_at, Linear};
@@ -41,13 +42,6 @@ struct Core<'m, 'a> {
     temperature: f32,
     controls_in: u64,
     poses_out: u64,
-}
-
-/// Splits `n` values off the front of `rest` (the caller checked the total length).
-fn take<'a>(rest: &mut &'a mut [f32], n: usize) -> &'a mut [f32] {
-    let (head, tail) = core::mem::take(rest).split_at_mut(n);
-    *rest = tail;
-    head
 }
 
 impl<'m, 'a> Core<'m, 'a> {

@@ -18,26 +18,20 @@ pub struct DatasetSource<'a> {
 }
 
 impl DatasetSource<'_> {
-    fn convert(&self, b: crate::dataset::Batch) -> TrainBatch {
-        let mut cond = b.cond;
+    fn convert(&self, mut b: TrainBatch) -> TrainBatch {
         if self.zero_control {
             let past = self.dataset.config.seqlen * b.pose_dim;
-            for ch in cond
-                .chunks_exact_mut(b.frames)
+            let (frames, cond_dim) = (b.frames, b.cond_dim);
+            for ch in b
+                .cond
+                .chunks_exact_mut(frames)
                 .enumerate()
-                .filter(|(i, _)| i % b.cond_dim >= past)
+                .filter(|(i, _)| i % cond_dim >= past)
             {
                 ch.1.iter_mut().for_each(|v| *v = 0.0);
             }
         }
-        TrainBatch {
-            batch: b.batch,
-            frames: b.frames,
-            pose_dim: b.pose_dim,
-            cond_dim: b.cond_dim,
-            x: b.x,
-            cond,
-        }
+        b
     }
 }
 

@@ -32,6 +32,12 @@ pub enum Error {
     BadSynthesisDefaults(&'static str),
 }
 
+impl From<crate::size::SizeOverflow> for Error {
+    fn from(_: crate::size::SizeOverflow) -> Self {
+        Error::SizeOverflow
+    }
+}
+
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {

@@ -13,6 +13,7 @@ extern crate alloc;
 mod crc;
 mod error;
 mod schema;
+pub mod size;
 mod tensor;
 mod validate;
 

@@ -88,7 +88,7 @@ impl<'a> Tensor<'a> {
             }
             TensorData::F16(b) => {
                 let s = b.get(i.checked_mul(2)?..i.checked_mul(2)?.checked_add(2)?)?;
-                Some(f16_bits_to_f32(u16::from_le_bytes([s[0], s[1]])))
+                Some(half::f16::from_le_bytes([s[0], s[1]]).to_f32())
             }
             TensorData::I8 { scales, values } => {
                 let cols = self.cols as usize;
@@ -116,32 +116,6 @@ impl<'a> Tensor<'a> {
             _ => (0..n).all(|i| self.get(i).is_some_and(f32::is_finite)),
         }
     }
-}
-
-/// IEEE half to single precision, exact (no dependency on `half` here).
-pub(crate) fn f16_bits_to_f32(h: u16) -> f32 {
-    let sign = ((h >> 15) as u32) << 31;
-    let exp = ((h >> 10) & 0x1F) as u32;
-    let mant = (h & 0x3FF) as u32;
-    let bits = if exp == 0 {
-        if mant == 0 {
-            sign
-        } else {
-            // subnormal half: normalise
-            let mut e = 127 - 15 + 1;
-            let mut m = mant;
-            while m & 0x400 == 0 {
-                m <<= 1;
-                e -= 1;
-            }
-            sign | ((e as u32) << 23) | ((m & 0x3FF) << 13)
-        }
-    } else if exp == 0x1F {
-        sign | 0x7F80_0000 | (mant << 13)
-    } else {
-        sign | ((exp + 127 - 15) << 23) | (mant << 13)
-    };
-    f32::from_bits(bits)
 }
 
 #[cfg(feature = "alloc")]
@@ -235,12 +209,19 @@ mod tests {
     use super::*;
 
     #[test]
-    fn f16_conversion_matches_known_values() {
-        assert_eq!(f16_bits_to_f32(0x3C00), 1.0);
-        assert_eq!(f16_bits_to_f32(0xC000), -2.0);
-        assert_eq!(f16_bits_to_f32(0x0001), 5.960_464_5e-8);
-        assert_eq!(f16_bits_to_f32(0x7BFF), 65504.0);
-        assert!(f16_bits_to_f32(0x7E00).is_nan());
+    fn f16_elements_read_as_their_values() {
+        let halves: [u16; 5] = [0x3C00, 0xC000, 0x0001, 0x7BFF, 0x7E00];
+        let bytes: heapless::Vec<u8, 10> = halves.iter().flat_map(|h| h.to_le_bytes()).collect();
+        let t = Tensor {
+            rows: 5,
+            cols: 1,
+            data: TensorData::F16(&bytes),
+        };
+        assert_eq!(t.get(0), Some(1.0));
+        assert_eq!(t.get(1), Some(-2.0));
+        assert_eq!(t.get(2), Some(5.960_464_5e-8), "the smallest subnormal");
+        assert_eq!(t.get(3), Some(65504.0), "the largest half");
+        assert!(t.get(4).is_some_and(f32::is_nan));
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! Validation: every size is derived from [`Dims`] with checked arithmetic and every tensor
 //! is checked against it, so the runtime can index without further checks.
 
+use crate::size::{add, mul};
 use crate::{Blob, CellType, Dims, Error, Features, Prior, Result, Tensor, MAX_LAYERS, MAX_STEPS};
 
 /// Sizes derived from the dimensions (all checked against overflow).
@@ -31,13 +32,6 @@ pub struct ModelSizes {
     pub layers: usize,
     pub steps: usize,
     pub cell: CellType,
-}
-
-fn add(a: usize, b: usize) -> Result<usize> {
-    a.checked_add(b).ok_or(Error::SizeOverflow)
-}
-fn mul(a: usize, b: usize) -> Result<usize> {
-    a.checked_mul(b).ok_or(Error::SizeOverflow)
 }
 
 impl ModelSizes {

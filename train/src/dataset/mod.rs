@@ -188,22 +188,8 @@ pub struct Sequence {
     pub control: Vec<f32>,
 }
 
-/// A batch, channels first (row-major).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Batch {
-    /// Windows in the batch (B).
-    pub batch: usize,
-    /// Target frames per window (T).
-    pub frames: usize,
-    /// D.
-    pub pose_dim: usize,
-    /// seqlen * D + (seqlen + 1 + lookahead) * C.
-    pub cond_dim: usize,
-    /// [B, D, T].
-    pub x: Vec<f32>,
-    /// [B, cond_dim, T].
-    pub cond: Vec<f32>,
-}
+/// A batch, channels first (row-major): what the training loop takes.
+pub use crate::train::TrainBatch as Batch;
 
 /// Standardised training and validation sequences with their window lists.
 #[derive(Clone, Debug)]

@@ -2,7 +2,7 @@
 //!
 //! * [`model`]: the flow as burn modules ([`TrainFlow`]), conversions to and from
 //!   [`FlowParams`](stylegestures::flow_params::FlowParams).
-//! * [`init`]: random initial parameters; [`linalg`]: the QR / LU it needs.
+//! * [`init`]: random initial parameters (with the QR / LU of `stylegestures::linalg`).
 //! * [`optim`]: Adam, the Noam schedule, gradient clipping.
 //! * [`config`]: [`TrainConfig`] (TOML or the StyleGestures hparams JSON).
 //! * [`data`]: [`BatchSource`], the loop's data interface.
@@ -12,7 +12,6 @@ pub mod checkpoint;
 pub mod config;
 pub mod data;
 pub mod init;
-pub mod linalg;
 pub mod model;
 pub mod optim;
 pub mod run;

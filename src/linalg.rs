@@ -1,6 +1,68 @@
-//! Small dense f64 linear algebra for the initialisation of the invertible 1x1 map: the QR
-//! decomposition of a random matrix (Householder) and the LU decomposition with partial
-//! pivoting of its orthogonal factor. Matrices are row-major `n x n`.
+//! Small dense f64 linear algebra on row-major `n x n` matrices, for the invertible 1x1 maps:
+//! their exact folding at export (`W = P L U` and its inverse, from a step's parameters) and
+//! their initialisation in training (the QR decomposition of a random matrix by Householder
+//! reflections, and the LU decomposition with partial pivoting of its orthogonal factor).
+
+use crate::flow_params::StepParams;
+
+/// `W = P L U` with `L = l (strict lower) + I`, `U = u (strict upper) + diag(sign exp(log_s))`.
+pub fn lu_weight(step: &StepParams) -> Vec<f64> {
+    let n = step.log_s.len();
+    let (l, u) = triangles(step);
+    let mut lu = vec![0f64; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            lu[i * n + j] = (0..=i.min(j)).map(|k| l[i * n + k] * u[k * n + j]).sum();
+        }
+    }
+    // (P M)[i] = M[perm[i]]
+    let mut w = vec![0f64; n * n];
+    for i in 0..n {
+        w[i * n..(i + 1) * n].copy_from_slice(&lu[step.perm[i] * n..(step.perm[i] + 1) * n]);
+    }
+    w
+}
+
+/// `W^-1 = U^-1 L^-1 P^T`, by triangular solves in f64.
+pub fn lu_inverse(step: &StepParams) -> Vec<f64> {
+    let n = step.log_s.len();
+    let (l, u) = triangles(step);
+    // P^T: column perm[i] of row... (P^T)[j][i] = P[i][j] = [j == perm[i]]
+    let mut m = vec![0f64; n * n];
+    for i in 0..n {
+        m[step.perm[i] * n + i] = 1.0;
+    }
+    // Solve L Y = M (unit lower), column by column in place.
+    for c in 0..n {
+        for i in 0..n {
+            let s: f64 = (0..i).map(|k| l[i * n + k] * m[k * n + c]).sum();
+            m[i * n + c] -= s;
+        }
+        for i in (0..n).rev() {
+            let s: f64 = (i + 1..n).map(|k| u[i * n + k] * m[k * n + c]).sum();
+            m[i * n + c] = (m[i * n + c] - s) / u[i * n + i];
+        }
+    }
+    m
+}
+
+fn triangles(step: &StepParams) -> (Vec<f64>, Vec<f64>) {
+    let n = step.log_s.len();
+    let mut l = vec![0f64; n * n];
+    let mut u = vec![0f64; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            if j < i {
+                l[i * n + j] = step.l[i * n + j] as f64;
+            } else if j > i {
+                u[i * n + j] = step.u[i * n + j] as f64;
+            }
+        }
+        l[i * n + i] = 1.0;
+        u[i * n + i] = step.sign_s[i] as f64 * (step.log_s[i] as f64).exp();
+    }
+    (l, u)
+}
 
 /// The orthogonal factor `Q` of `a = Q R` (Householder reflections), `n x n`.
 pub fn qr_q(a: &[f64], n: usize) -> Vec<f64> {
