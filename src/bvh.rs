@@ -916,25 +916,36 @@ impl Bvh {
             "MOTION\nFrames: {frames}\nFrame Time: {}",
             self.frame_time
         );
-        let order = self.traversal();
-        let cols: Vec<usize> = order
+        let cols = self.file_columns();
+        for f in 0..frames {
+            for (i, v) in self.file_row(f, &cols).enumerate() {
+                if i > 0 {
+                    s.push(' ');
+                }
+                let _ = write!(s, "{v}");
+            }
+            s.push('\n');
+        }
+        s
+    }
+
+    /// The channel columns in the order a file lists them (hierarchy order).
+    pub fn file_columns(&self) -> Vec<usize> {
+        self.traversal()
             .iter()
             .flat_map(|&(j, _)| {
                 let jt = &self.joints[j];
                 (0..jt.channels.len()).map(move |k| jt.channel_start + k)
             })
-            .collect();
-        for f in 0..frames {
-            let row = self.frame(f);
-            for (i, &c) in cols.iter().enumerate() {
-                if i > 0 {
-                    s.push(' ');
-                }
-                let _ = write!(s, "{}", row.get(c).copied().unwrap_or(0.0));
-            }
-            s.push('\n');
-        }
-        s
+            .collect()
+    }
+
+    /// Frame `f`'s values in file order (`cols` from [`Bvh::file_columns`]), as a MOTION line
+    /// lists them.
+    pub fn file_row<'s>(&'s self, f: usize, cols: &'s [usize]) -> impl Iterator<Item = f64> + 's {
+        let row = self.frame(f);
+        cols.iter()
+            .map(move |&c| row.get(c).copied().unwrap_or(0.0))
     }
 }
 

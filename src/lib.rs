@@ -26,5 +26,6 @@ pub mod progress;
 pub mod render;
 pub mod rotation;
 pub mod stdout;
+pub mod stream;
 pub mod synthesis;
 pub mod torch_flow;

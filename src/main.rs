@@ -34,6 +34,12 @@ impl From<Pad> for stylegestures_weights::PadMode {
     }
 }
 
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum StreamFormatArg {
+    Jsonl,
+    Bvh,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Synthesise gestures: SPEECH.wav -> OUT.bvh, or the exact mode --control-npy -> --raw-out.
@@ -66,6 +72,26 @@ enum Command {
         /// OUT.gif, as `render` does.
         #[arg(long, requires = "speech")]
         render: Option<PathBuf>,
+    },
+    /// Live synthesis: raw PCM (s16le mono) on stdin, one pose per 50 ms on stdout as soon as
+    /// it is made (`arecord -f S16_LE -r 16000 -c 1 | stylegestures stream`).
+    Stream {
+        /// Weight blob (.sgw); without it the bundled default model is used.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Sample rate of the input; it must be the model's (`inspect` shows it).
+        #[arg(long, default_value_t = 16000)]
+        rate: u32,
+        /// jsonl: {"frame", "time", "channels"} per line; bvh: the skeleton, then one motion
+        /// line per frame.
+        #[arg(long, value_enum, default_value_t = StreamFormatArg::Jsonl)]
+        format: StreamFormatArg,
+        /// Seed of the latent sampler.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Latent standard deviation (default: the model's own).
+        #[arg(long)]
+        temperature: Option<f32>,
     },
     /// Draw a BVH's skeleton (forward kinematics, anti-aliased) at its frame rate:
     /// MOTION.bvh -> OUT.mp4 (H.264, the speech as AAC, via the system ffmpeg) or OUT.gif.
@@ -253,6 +279,53 @@ fn run(cli: Cli) -> Result<()> {
             let mel = stylegestures::audio::log_mel(&audio, &cfg)
                 .with_context(|| format!("{}", speech.display()))?;
             npyio::write_npy(&output, &[mel.len() / cfg.n_mels, cfg.n_mels], &mel)?;
+        }
+        Command::Stream {
+            model,
+            rate,
+            format,
+            seed,
+            temperature,
+        } => {
+            let bytes = synthesis::load_model_bytes(model.as_deref())?;
+            let m = synthesis::model(&bytes)?;
+            let model_rate = m.mel_config().sample_rate;
+            if rate != model_rate {
+                bail!(
+                    "stream takes PCM at the model's rate, {model_rate} Hz (got --rate {rate}); \
+                     resample on the way in, e.g. `ffmpeg -i IN -f s16le -ac 1 -ar {model_rate} -`"
+                );
+            }
+            let temperature = temperature.unwrap_or(m.default_temperature());
+            eprintln!(
+                "stream: s16le mono at {model_rate} Hz in, one pose per {} ms out; latency {:.0} ms",
+                1000 / m.blob().features.fps,
+                1000.0 * stylegestures::stream::latency_s(&m)
+            );
+            let format = match format {
+                StreamFormatArg::Jsonl => stylegestures::stream::StreamFormat::Jsonl,
+                StreamFormatArg::Bvh => stylegestures::stream::StreamFormat::Bvh,
+            };
+            let stdout = std::io::stdout();
+            let mut out = stdout.lock();
+            match stylegestures::stream::stream(
+                &m,
+                std::io::stdin().lock(),
+                &mut out,
+                format,
+                seed,
+                temperature,
+            ) {
+                Ok(_) => {}
+                // The reader went away: stop quietly, as a process killed by SIGPIPE would.
+                Err(e)
+                    if e.downcast_ref::<std::io::Error>()
+                        .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe) =>
+                {
+                    std::process::exit(141)
+                }
+                Err(e) => return Err(e),
+            }
         }
         Command::Render {
             motion,
