@@ -9,4 +9,5 @@
 pub mod dataset;
 pub mod demo;
 pub mod train;
+#[cfg(feature = "trainer")]
 pub mod training;

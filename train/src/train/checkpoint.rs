@@ -10,7 +10,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, ensure, Context, Result};
+#[cfg(feature = "trainer")]
 use burn::optim::{ModuleOptimizer, OptimizerRecord};
+#[cfg(feature = "trainer")]
 use burn::tensor::Bytes;
 use serde::{Deserialize, Serialize};
 use stylegestures_weights::{CellType, Prior};
@@ -82,6 +84,7 @@ fn step_tensors(k: usize, s: &StepParams) -> Vec<(String, &[f32])> {
 }
 
 /// The optimiser's state as bytes.
+#[cfg(feature = "trainer")]
 pub fn optimizer_bytes(optim: &ModuleOptimizer) -> Result<Vec<u8>> {
     let bytes = optim
         .to_record()
@@ -91,6 +94,7 @@ pub fn optimizer_bytes(optim: &ModuleOptimizer) -> Result<Vec<u8>> {
 }
 
 /// Restores optimiser state saved with [`optimizer_bytes`] into `optim`.
+#[cfg(feature = "trainer")]
 pub fn load_optimizer(optim: ModuleOptimizer, bytes: &[u8]) -> Result<ModuleOptimizer> {
     if bytes.is_empty() {
         return Ok(optim);

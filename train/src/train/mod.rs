@@ -12,8 +12,11 @@ pub mod checkpoint;
 pub mod config;
 pub mod data;
 pub mod init;
+#[cfg(feature = "trainer")]
 pub mod model;
+#[cfg(feature = "trainer")]
 pub mod optim;
+#[cfg(feature = "trainer")]
 pub mod run;
 
 pub use config::{Cell, PriorKind, TrainConfig, TrainDevice};
@@ -21,7 +24,9 @@ pub use data::{
     apply_pose_dropout, mask_validation_batches, BatchSource, RandomSource, TrainBatch,
     VALIDATION_MASK_SEED,
 };
+#[cfg(feature = "trainer")]
 pub use model::TrainFlow;
+#[cfg(feature = "trainer")]
 pub use run::{
     bench_train_steps, load_run_params, mean_nll_of_batches, nll_of_params, train, train_device,
     TrainSummary,
