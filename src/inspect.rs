@@ -43,6 +43,10 @@ pub fn describe(model: &Model<'_>) -> serde_json::Value {
         "weights_bytes": model.weight_bytes(),
         "arena_bytes": model.arena_len() * 4,
         "default_temperature": model.default_temperature(),
+        "coupling_scale": match b.coupling {
+            stylegestures_weights::CouplingScale::Sigmoid => "sigmoid(h + 2) + 1e-6 (the reference's)".to_string(),
+            stylegestures_weights::CouplingScale::Exp { bound } => format!("exp({bound} tanh(h / {bound}))"),
+        },
         "features": {
             "fps": f.fps,
             "sample_rate": f.sample_rate,
@@ -92,6 +96,7 @@ pub fn describe_text(model: &Model<'_>) -> String {
         "weights_bytes",
         "arena_bytes",
         "default_temperature",
+        "coupling_scale",
     ] {
         line(&mut out, k, &v[k]);
     }

@@ -305,6 +305,18 @@ fn inspect_and_bench_report_the_model() {
         )),
         "inspect shows the blob's default temperature: {text}"
     );
+    let coupling = match stylegestures::synthesis::model(stylegestures::synthesis::DEFAULT_MODEL)
+        .unwrap()
+        .blob()
+        .coupling
+    {
+        stylegestures_weights::CouplingScale::Sigmoid => "sigmoid(h + 2)".to_string(),
+        stylegestures_weights::CouplingScale::Exp { bound } => format!("exp({bound} tanh"),
+    };
+    assert!(
+        text.contains(&format!("coupling_scale           {coupling}")),
+        "inspect shows the coupling scale: {text}"
+    );
     let json = run_ok(exe().args(["bench", "--frames", "20", "--warmup", "2", "--json"]));
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     for k in [

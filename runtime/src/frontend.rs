@@ -740,10 +740,21 @@ mod tests {
         for (v, r) in x.iter_mut().zip(noise(150, 7)) {
             *v = r;
         }
+        // Under miri (about 10^4 times slower) a corner of the sweep: each case checks the
+        // same thing, the sweep only adds shapes.
+        let (ffts, hops, lens): (&[usize], &[usize], &[usize]) = if cfg!(miri) {
+            (&[4, 16], &[3, 16], &[0, 5, 40])
+        } else {
+            (
+                &[2, 4, 8, 16, 32, 64],
+                &[1, 3, 16, 50, 70],
+                &[0, 1, 2, 3, 5, 17, 40, 100, 150],
+            )
+        };
         for pad in [PadMode::Constant, PadMode::Reflect] {
-            for n_fft in [2, 4, 8, 16, 32, 64] {
-                for hop in [1, 3, 16, 50, 70] {
-                    for len in [0, 1, 2, 3, 5, 17, 40, 100, 150] {
+            for &n_fft in ffts {
+                for &hop in hops {
+                    for &len in lens {
                         let c = cfg(n_fft, hop, pad);
                         if c.frames_for(len) > 64 {
                             continue;

@@ -123,6 +123,8 @@ mod tests {
     }
 
     #[test]
+    // Statistics over 220,000 draws: hours under miri, and plain arithmetic.
+    #[cfg_attr(miri, ignore)]
     fn normal_and_gamma_moments() {
         let mut rng = Pcg32::new(7);
         let mut spare = None;
