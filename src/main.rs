@@ -249,7 +249,19 @@ fn run(cli: Cli) -> Result<()> {
                 if output.is_none() && raw_out.is_none() {
                     bail!("give an output file with -o OUT.bvh (or --raw-out P.npy)");
                 }
-                synthesis::synth_wav(&m, speech, seed, temperature)?
+                let bar = stylegestures::progress::bar(0, "synthesising");
+                let poses = synthesis::synth_wav_progress(
+                    &m,
+                    speech,
+                    seed,
+                    temperature,
+                    &mut |done, all| {
+                        bar.set_length(all as u64);
+                        bar.set_position(done as u64);
+                    },
+                )?;
+                bar.finish_and_clear();
+                poses
             };
             if let Some(raw) = &raw_out {
                 npyio::write_npy(raw, &[poses.frames(), poses.dim], &poses.standardised)?;
@@ -409,7 +421,13 @@ fn run(cli: Cli) -> Result<()> {
                 },
                 notes,
             };
-            let blob = import_model::import_torch(&checkpoint, &opts)?;
+            let spinner = stylegestures::progress::spinner(&format!(
+                "importing {}: reading, folding and quantising",
+                checkpoint.display()
+            ));
+            let blob = import_model::import_torch(&checkpoint, &opts);
+            spinner.finish_and_clear();
+            let blob = blob?;
             fsutil::write_atomic(&output, &blob)?;
             eprintln!("wrote {} ({} bytes)", output.display(), blob.len());
         }

@@ -13,3 +13,11 @@ pub fn bar(len: u64, what: &str) -> ProgressBar {
     bar.set_style(style.progress_chars("=> "));
     bar
 }
+
+/// A spinner with `message`, for work of unknown length (it ticks on its own).
+pub fn spinner(message: &str) -> ProgressBar {
+    let s = ProgressBar::new_spinner();
+    s.set_message(message.to_string());
+    s.enable_steady_tick(std::time::Duration::from_millis(120));
+    s
+}

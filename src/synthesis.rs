@@ -68,6 +68,17 @@ pub fn with_synthesizer<T>(
 /// Synthesises from audio: resampled to the model's rate, then PCM through the runtime's
 /// front end in 50 ms chunks, and finished so the last second is not lost.
 pub fn synth_audio(model: &Model<'_>, audio: &Audio, seed: u64, temperature: f32) -> Result<Poses> {
+    synth_audio_progress(model, audio, seed, temperature, &mut |_, _| {})
+}
+
+/// [`synth_audio`], calling `progress(samples done, samples in all)` after each 50 ms chunk.
+pub fn synth_audio_progress(
+    model: &Model<'_>,
+    audio: &Audio,
+    seed: u64,
+    temperature: f32,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Poses> {
     let rate = model.mel_config().sample_rate;
     let samples = if audio.sample_rate == rate {
         std::borrow::Cow::Borrowed(&audio.samples[..])
@@ -81,10 +92,11 @@ pub fn synth_audio(model: &Model<'_>, audio: &Audio, seed: u64, temperature: f32
     };
     with_synthesizer(model, seed, temperature, |synth| {
         let chunk = (rate as usize / 20).max(1);
-        for c in samples.chunks(chunk) {
+        for (i, c) in samples.chunks(chunk).enumerate() {
             synth
                 .push_pcm(c, &mut |p| out.collect(p))
                 .map_err(|e| anyhow::anyhow!("{e}"))?;
+            progress(((i + 1) * chunk).min(samples.len()), samples.len());
         }
         synth
             .finish(&mut |p| out.collect(p))
@@ -95,8 +107,19 @@ pub fn synth_audio(model: &Model<'_>, audio: &Audio, seed: u64, temperature: f32
 
 /// Reads a WAV and synthesises from it.
 pub fn synth_wav(model: &Model<'_>, wav: &Path, seed: u64, temperature: f32) -> Result<Poses> {
+    synth_wav_progress(model, wav, seed, temperature, &mut |_, _| {})
+}
+
+/// [`synth_wav`] with [`synth_audio_progress`]'s callback.
+pub fn synth_wav_progress(
+    model: &Model<'_>,
+    wav: &Path,
+    seed: u64,
+    temperature: f32,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Poses> {
     let audio = read_wav(wav)?;
-    synth_audio(model, &audio, seed, temperature)
+    synth_audio_progress(model, &audio, seed, temperature, progress)
         .with_context(|| format!("{}: synthesis failed", wav.display()))
 }
 
