@@ -13,6 +13,7 @@ pub mod export;
 pub mod features;
 pub mod flow_params;
 pub mod fsutil;
+pub mod genea;
 pub mod handoff;
 pub mod import;
 pub mod import_model;

@@ -170,7 +170,21 @@ enum Command {
     },
     /// Does the motion go with the speech? Arm motion over 0.25 s in speech divided by the
     /// same in pauses (>= 0.75 s from speech), for samples of the model and the ground truth.
+    ///
+    /// With BVH files and --reference: the GENEA objective measures of that motion against
+    /// reference motion (jerk, acceleration, speed histograms and their Hellinger distance,
+    /// beat consistency with --audio, CCA), no model involved.
     Evaluate {
+        /// Generated motion to compare with --reference (GENEA measures).
+        #[arg(requires = "reference", conflicts_with_all = ["model", "data", "wav"])]
+        motions: Vec<PathBuf>,
+        /// Reference motion: a BVH, or a folder of them (sorted by name; file i is paired
+        /// with generated file i for CCA).
+        #[arg(long)]
+        reference: Option<PathBuf>,
+        /// The speech of each generated file, in the same order (beat consistency).
+        #[arg(long, requires = "reference")]
+        audio: Vec<PathBuf>,
         /// Weight blob (.sgw); without it the bundled default model is used.
         #[arg(long)]
         model: Option<PathBuf>,
@@ -350,6 +364,9 @@ fn run(cli: Cli) -> Result<()> {
             render_motion(&bvh, audio.as_deref(), &output, side, height as usize)?;
         }
         Command::Evaluate {
+            motions,
+            reference,
+            audio,
             model,
             data,
             wav,
@@ -357,6 +374,22 @@ fn run(cli: Cli) -> Result<()> {
             temperature,
             json,
         } => {
+            if let Some(reference) = &reference {
+                if motions.is_empty() {
+                    bail!("evaluate --reference: give the generated BVH files to compare");
+                }
+                let report = stylegestures::genea::compare(
+                    &motions,
+                    &stylegestures::genea::bvh_files(reference)?,
+                    &audio,
+                )?;
+                if json {
+                    out!("{}", serde_json::to_string_pretty(&report)?);
+                } else {
+                    out!("{}", report.text().trim_end());
+                }
+                return Ok(());
+            }
             if data.is_none() && wav.is_empty() {
                 bail!("evaluate: give --data DIR and/or --wav FILE.wav");
             }

@@ -66,19 +66,7 @@ pub fn root_relative(positions: &[Vec<DVec3>]) -> Vec<Vec<DVec3>> {
 /// Mean over frames and joints of the length of the third difference of the positions, times
 /// fps^3 (units per s^3); 0 for fewer than 4 frames.
 pub fn mean_jerk(positions: &[Vec<DVec3>], fps: f64) -> f64 {
-    let (mut sum, mut n) = (0.0, 0usize);
-    for w in positions.windows(4) {
-        for (((&p0, &p1), &p2), &p3) in w[0].iter().zip(&w[1]).zip(&w[2]).zip(&w[3]) {
-            let d3 = p3 - 3.0 * p2 + 3.0 * p1 - p0;
-            sum += d3.length();
-            n += 1;
-        }
-    }
-    if n == 0 {
-        0.0
-    } else {
-        sum / n as f64 * fps.powi(3)
-    }
+    crate::genea::mean_difference(positions, 3, fps)
 }
 
 /// Normalised histogram of joint speeds (length of the first difference times fps) over all

@@ -1,0 +1,597 @@
+//! The GENEA challenges' objective measures of generated motion against reference motion
+//! (the measures of genea-workshop/genea_numerical_evaluations, and beat consistency as in
+//! the BEAT/EMAGE tools), on joint positions from forward kinematics of every joint, in the
+//! BVH's units:
+//!
+//! * average jerk `|Δ³p| fps³` and acceleration `|Δ²p| fps²`: mean over frames and joints per
+//!   file, then mean and standard deviation over files;
+//! * speed histograms of `|Δp| fps` over all frames, overall and per joint, in bins of 1 unit/s
+//!   from 0 to 50 whose last bin also holds everything faster (as ../shared/tools/bvhfk.py),
+//!   pooled over the files of a side; their Hellinger distance `sqrt(1 - Σ sqrt(p q))`;
+//! * beat consistency: for each audio onset, `exp(-d² / (2 · 0.3²))` with `d` the time to the
+//!   nearest motion beat, averaged over onsets; motion beats are local minima of the mean hand
+//!   speed after a stroke (a peak above a tenth of the file's 95th-percentile hand speed within
+//!   the 0.5 s before); scored against the motion's own audio and against another file's;
+//! * the first canonical correlation (CCA) of generated and reference positions, per pair of
+//!   files of the same length.
+//!
+//! Both sides are compared at one frame rate: where they differ, the faster is decimated to the
+//! slower (an integer ratio), and the report says so.
+
+use crate::bvh::Bvh;
+use crate::motion_stats::{hellinger, joint_positions, speed_histogram, BEAT_SIGMA_S};
+use anyhow::{bail, Context, Result};
+use glam::DVec3;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// Histogram bins: 1 unit/s wide, up to 50 units/s.
+pub const SPEED_BIN: f64 = 1.0;
+pub const SPEED_TOP: f64 = 50.0;
+
+/// The measures of one file.
+#[derive(Debug, Clone, Serialize)]
+pub struct FileMeasures {
+    pub file: PathBuf,
+    pub frames: usize,
+    pub fps: f64,
+    pub jerk: f64,
+    pub acceleration: f64,
+    /// Beat consistency with the file's own audio and with another file's (generated files
+    /// with `--audio` only).
+    pub beat_consistency: Option<f64>,
+    pub beat_consistency_mismatched: Option<f64>,
+    /// First canonical correlation with the reference file of the same index, where both
+    /// have the same number of frames.
+    pub cca: Option<f64>,
+}
+
+/// Mean and standard deviation over files.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Spread {
+    pub mean: f64,
+    pub std: f64,
+}
+
+fn spread(v: impl Iterator<Item = f64>) -> Spread {
+    let v: Vec<f64> = v.collect();
+    let n = v.len().max(1) as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+    Spread {
+        mean,
+        std: var.sqrt(),
+    }
+}
+
+/// Everything `evaluate GENERATED.bvh... --reference REF` reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub generated: Vec<FileMeasures>,
+    pub reference: Vec<FileMeasures>,
+    pub jerk: [Spread; 2],
+    pub acceleration: [Spread; 2],
+    /// Hellinger distance of the pooled speed histograms (all common joints).
+    pub speed_hellinger: f64,
+    /// Per common joint (by name), the Hellinger distance of its speed histograms.
+    pub joint_speed_hellinger: Vec<(String, f64)>,
+    pub speed_histogram_generated: Vec<f64>,
+    pub speed_histogram_reference: Vec<f64>,
+    pub beat_consistency: Option<Spread>,
+    pub beat_consistency_mismatched: Option<Spread>,
+    pub cca: Option<Spread>,
+    /// What was done to make the two sides comparable (resampling), for the person reading.
+    pub notes: Vec<String>,
+}
+
+/// The `.bvh` files of `path` (a file, or every `.bvh` in a folder, sorted by name).
+pub fn bvh_files(path: &Path) -> Result<Vec<PathBuf>> {
+    if path.is_dir() {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(path)
+            .with_context(|| format!("{}: cannot list", path.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("bvh")))
+            .collect();
+        v.sort();
+        if v.is_empty() {
+            bail!("{}: no .bvh files", path.display());
+        }
+        Ok(v)
+    } else {
+        Ok(vec![path.to_path_buf()])
+    }
+}
+
+/// A motion ready to measure: positions of the joints both sides have, at the common rate.
+struct Motion {
+    file: PathBuf,
+    fps: f64,
+    /// `[frame][joint]`, joints in `common` order.
+    positions: Vec<Vec<DVec3>>,
+    /// Indices (into `common`) of the hand joints.
+    hands: Vec<usize>,
+}
+
+fn load(path: &Path) -> Result<Bvh> {
+    let bvh = Bvh::from_file(path)?;
+    if bvh.frames() < 4 {
+        bail!(
+            "{}: {} frames; the measures need at least 4",
+            path.display(),
+            bvh.frames()
+        );
+    }
+    if !(bvh.fps() > 0.0 && bvh.fps().is_finite()) {
+        bail!(
+            "{}: frame time {} is not positive",
+            path.display(),
+            bvh.frame_time
+        );
+    }
+    Ok(bvh)
+}
+
+fn prepare(path: &Path, bvh: &Bvh, fps: f64, common: &[String]) -> Result<Motion> {
+    let bvh = if (bvh.fps() - fps).abs() > 1e-6 * fps {
+        crate::pose::decimate(bvh, fps).with_context(|| format!("{}", path.display()))?
+    } else {
+        bvh.clone()
+    };
+    let index: Vec<usize> = common
+        .iter()
+        .map(|n| bvh.joint_index(n).expect("a common joint"))
+        .collect();
+    let all = joint_positions(&bvh);
+    let positions = all
+        .iter()
+        .map(|f| index.iter().map(|&j| f[j]).collect())
+        .collect();
+    let hands = common
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| n.ends_with("Hand"))
+        .map(|(i, _)| i)
+        .collect();
+    Ok(Motion {
+        file: path.to_path_buf(),
+        fps,
+        positions,
+        hands,
+    })
+}
+
+/// Mean over frames and joints of `|Δⁿ p|`, times `fps^n` (n = 2: acceleration, 3: jerk).
+pub fn mean_difference(positions: &[Vec<DVec3>], n: usize, fps: f64) -> f64 {
+    let (mut sum, mut count) = (0.0, 0usize);
+    for w in positions.windows(n + 1) {
+        // The joint index reaches into every frame of the window.
+        #[allow(clippy::needless_range_loop)]
+        for j in 0..w[0].len() {
+            // Binomial coefficients of the n-th difference, signs alternating from the newest.
+            let mut d = DVec3::ZERO;
+            let mut c = 1.0;
+            for k in 0..=n {
+                let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+                d += sign * c * w[n - k][j];
+                c = c * (n - k) as f64 / (k + 1) as f64;
+            }
+            sum += d.length();
+            count += 1;
+        }
+    }
+    if count == 0 {
+        0.0
+    } else {
+        sum / count as f64 * fps.powi(n as i32)
+    }
+}
+
+/// Motion beats (frames): local minima of the mean hand speed that follow a stroke, i.e. a
+/// peak of at least a tenth of the motion's 95th-percentile hand speed within 0.5 s before.
+pub fn hand_beats(positions: &[Vec<DVec3>], hands: &[usize], fps: f64) -> Vec<usize> {
+    if hands.is_empty() {
+        return Vec::new();
+    }
+    let speed: Vec<f64> = positions
+        .windows(2)
+        .map(|w| {
+            hands
+                .iter()
+                .map(|&j| (w[1][j] - w[0][j]).length())
+                .sum::<f64>()
+                * fps
+                / hands.len() as f64
+        })
+        .collect();
+    let mut sorted = speed.clone();
+    sorted.sort_by(f64::total_cmp);
+    let p95 = sorted.get(sorted.len() * 95 / 100).copied().unwrap_or(0.0);
+    let threshold = 0.1 * p95;
+    let window = (0.5 * fps).round().max(1.0) as usize;
+    (1..speed.len().saturating_sub(1))
+        .filter(|&t| speed[t] < speed[t - 1] && speed[t] <= speed[t + 1])
+        .filter(|&t| {
+            let peak = speed[t.saturating_sub(window)..t]
+                .iter()
+                .fold(0.0f64, |a, &b| a.max(b));
+            threshold > 0.0 && peak >= threshold
+        })
+        .collect()
+}
+
+/// Beat consistency: the mean over `onsets_s` of `exp(-d² / (2 sigma²))`, `d` the time to the
+/// nearest beat; 0 without onsets or beats.
+pub fn beat_consistency(onsets_s: &[f64], beats_s: &[f64], sigma_s: f64) -> f64 {
+    if onsets_s.is_empty() || beats_s.is_empty() {
+        return 0.0;
+    }
+    onsets_s
+        .iter()
+        .map(|&o| {
+            let d = beats_s
+                .iter()
+                .map(|&b| (b - o).abs())
+                .fold(f64::INFINITY, f64::min);
+            (-d * d / (2.0 * sigma_s * sigma_s)).exp()
+        })
+        .sum::<f64>()
+        / onsets_s.len() as f64
+}
+
+/// The first canonical correlation of two multivariate series of the same length
+/// (`[frame][feature]`): the largest correlation between a linear combination of `x`'s
+/// features and one of `y`'s. Constant features are dropped; a small ridge (1e-9 of the
+/// mean variance) keeps collinear ones from making the covariances singular.
+pub fn first_canonical_correlation(x: &[Vec<f64>], y: &[Vec<f64>]) -> Option<f64> {
+    let n = x.len();
+    if n != y.len() || n < 3 {
+        return None;
+    }
+    let centred = |m: &[Vec<f64>]| -> Vec<Vec<f64>> {
+        let d = m[0].len();
+        let mean: Vec<f64> = (0..d)
+            .map(|k| m.iter().map(|r| r[k]).sum::<f64>() / n as f64)
+            .collect();
+        let keep: Vec<usize> = (0..d)
+            .filter(|&k| {
+                m.iter()
+                    .any(|r| (r[k] - mean[k]).abs() > 1e-12 * (1.0 + mean[k].abs()))
+            })
+            .collect();
+        m.iter()
+            .map(|r| keep.iter().map(|&k| r[k] - mean[k]).collect())
+            .collect()
+    };
+    let (x, y) = (centred(x), centred(y));
+    let (dx, dy) = (x[0].len(), y[0].len());
+    if dx == 0 || dy == 0 {
+        return None;
+    }
+    let cov = |a: &[Vec<f64>], b: &[Vec<f64>], da: usize, db: usize| -> Vec<f64> {
+        let mut c = vec![0.0; da * db];
+        for (ra, rb) in a.iter().zip(b) {
+            for i in 0..da {
+                for j in 0..db {
+                    c[i * db + j] += ra[i] * rb[j];
+                }
+            }
+        }
+        c.iter_mut().for_each(|v| *v /= (n - 1) as f64);
+        c
+    };
+    let mut sxx = cov(&x, &x, dx, dx);
+    let mut syy = cov(&y, &y, dy, dy);
+    let sxy = cov(&x, &y, dx, dy);
+    for (s, d) in [(&mut sxx, dx), (&mut syy, dy)] {
+        let ridge = 1e-9 * (0..d).map(|i| s[i * d + i]).sum::<f64>() / d as f64;
+        for i in 0..d {
+            s[i * d + i] += ridge;
+        }
+    }
+    let lx = cholesky(&sxx, dx)?;
+    let ly = cholesky(&syy, dy)?;
+    // M = Lx^-1 Sxy Ly^-T; its largest singular value is the first canonical correlation.
+    let mut m = sxy.clone();
+    for c in 0..dy {
+        forward_solve(&lx, dx, &mut m, dy, c);
+    }
+    let mut mt = vec![0.0; dy * dx];
+    for i in 0..dx {
+        for j in 0..dy {
+            mt[j * dx + i] = m[i * dy + j];
+        }
+    }
+    for c in 0..dx {
+        forward_solve(&ly, dy, &mut mt, dx, c);
+    }
+    // mt = (Lx^-1 Sxy Ly^-T)^T; power iteration on mt^T mt for the top singular value.
+    let mut v = vec![1.0 / (dx as f64).sqrt(); dx];
+    let mut sigma = 0.0;
+    for _ in 0..500 {
+        let u: Vec<f64> = (0..dy)
+            .map(|j| (0..dx).map(|i| mt[j * dx + i] * v[i]).sum())
+            .collect();
+        let w: Vec<f64> = (0..dx)
+            .map(|i| (0..dy).map(|j| mt[j * dx + i] * u[j]).sum())
+            .collect();
+        let norm = w.iter().map(|a| a * a).sum::<f64>().sqrt();
+        if norm == 0.0 {
+            return Some(0.0);
+        }
+        let next = norm.sqrt();
+        v = w.iter().map(|a| a / norm).collect();
+        if (next - sigma).abs() < 1e-12 {
+            sigma = next;
+            break;
+        }
+        sigma = next;
+    }
+    Some(sigma.min(1.0))
+}
+
+/// Lower-triangular `L` with `L Lᵀ = a` (`d x d`, row-major); `None` if not positive definite.
+fn cholesky(a: &[f64], d: usize) -> Option<Vec<f64>> {
+    let mut l = vec![0.0; d * d];
+    for i in 0..d {
+        for j in 0..=i {
+            let s: f64 = (0..j).map(|k| l[i * d + k] * l[j * d + k]).sum();
+            if i == j {
+                let v = a[i * d + i] - s;
+                if v <= 0.0 {
+                    return None;
+                }
+                l[i * d + i] = v.sqrt();
+            } else {
+                l[i * d + j] = (a[i * d + j] - s) / l[j * d + j];
+            }
+        }
+    }
+    Some(l)
+}
+
+/// Solves `L z = b` in place for column `c` of the `d x cols` matrix `b`.
+fn forward_solve(l: &[f64], d: usize, b: &mut [f64], cols: usize, c: usize) {
+    for i in 0..d {
+        let s: f64 = (0..i).map(|k| l[i * d + k] * b[k * cols + c]).sum();
+        b[i * cols + c] = (b[i * cols + c] - s) / l[i * d + i];
+    }
+}
+
+fn flat(positions: &[Vec<DVec3>]) -> Vec<Vec<f64>> {
+    positions
+        .iter()
+        .map(|f| f.iter().flat_map(|p| p.to_array()).collect())
+        .collect()
+}
+
+/// Compares generated motion with reference motion; `audio` (one per generated file, in the
+/// same order, or none) adds beat consistency.
+pub fn compare(generated: &[PathBuf], reference: &[PathBuf], audio: &[PathBuf]) -> Result<Report> {
+    if generated.is_empty() || reference.is_empty() {
+        bail!("give at least one generated and one reference BVH");
+    }
+    if !audio.is_empty() && audio.len() != generated.len() {
+        bail!(
+            "give one --audio per generated file ({} generated, {} audio)",
+            generated.len(),
+            audio.len()
+        );
+    }
+    let gen: Vec<Bvh> = generated.iter().map(|p| load(p)).collect::<Result<_>>()?;
+    let refs: Vec<Bvh> = reference.iter().map(|p| load(p)).collect::<Result<_>>()?;
+    let mut notes = Vec::new();
+    // One rate for all: the slowest.
+    let fps = gen
+        .iter()
+        .chain(&refs)
+        .map(Bvh::fps)
+        .fold(f64::INFINITY, f64::min);
+    for (p, b) in generated
+        .iter()
+        .zip(&gen)
+        .chain(reference.iter().zip(&refs))
+    {
+        if (b.fps() - fps).abs() > 1e-6 * fps {
+            notes.push(format!(
+                "{}: {:.3} fps decimated to {fps:.3} fps to compare at one rate",
+                p.display(),
+                b.fps()
+            ));
+        }
+    }
+    // The joints every file has, in the first generated file's order.
+    let common: Vec<String> = gen[0]
+        .joints
+        .iter()
+        .map(|j| j.name.clone())
+        .filter(|n| gen.iter().chain(&refs).all(|b| b.joint_index(n).is_some()))
+        .collect();
+    if common.is_empty() {
+        bail!("the generated and reference skeletons have no joint names in common");
+    }
+    let missing = refs[0].joints.len() + gen[0].joints.len() - 2 * common.len();
+    if missing > 0 {
+        notes.push(format!(
+            "{} joints compared (by name); {missing} joint entries of one side only left out",
+            common.len()
+        ));
+    }
+    let gm: Vec<Motion> = generated
+        .iter()
+        .zip(&gen)
+        .map(|(p, b)| prepare(p, b, fps, &common))
+        .collect::<Result<_>>()?;
+    let rm: Vec<Motion> = reference
+        .iter()
+        .zip(&refs)
+        .map(|(p, b)| prepare(p, b, fps, &common))
+        .collect::<Result<_>>()?;
+
+    let onsets: Vec<Vec<f64>> = audio
+        .iter()
+        .map(|a| {
+            let audio = crate::audio::read_wav(a)?;
+            Ok(crate::evaluate::audio_onsets_s(
+                &crate::evaluate::frame_rms(&audio),
+            ))
+        })
+        .collect::<Result<_>>()?;
+    let measures =
+        |m: &Motion, i: usize, pair: Option<&Motion>, with_audio: bool| -> FileMeasures {
+            let beats: Vec<f64> = hand_beats(&m.positions, &m.hands, m.fps)
+                .into_iter()
+                .map(|f| f as f64 / m.fps)
+                .collect();
+            let (own, other) = if with_audio && !onsets.is_empty() {
+                let own = beat_consistency(&onsets[i], &beats, BEAT_SIGMA_S);
+                let other = (onsets.len() > 1).then(|| {
+                    beat_consistency(&onsets[(i + 1) % onsets.len()], &beats, BEAT_SIGMA_S)
+                });
+                (Some(own), other)
+            } else {
+                (None, None)
+            };
+            FileMeasures {
+                file: m.file.clone(),
+                frames: m.positions.len(),
+                fps: m.fps,
+                jerk: mean_difference(&m.positions, 3, m.fps),
+                acceleration: mean_difference(&m.positions, 2, m.fps),
+                beat_consistency: own,
+                beat_consistency_mismatched: other,
+                cca: pair
+                    .filter(|p| p.positions.len() == m.positions.len())
+                    .and_then(|p| {
+                        first_canonical_correlation(&flat(&m.positions), &flat(&p.positions))
+                    }),
+            }
+        };
+    let generated_m: Vec<FileMeasures> = gm
+        .iter()
+        .enumerate()
+        .map(|(i, m)| measures(m, i, rm.get(i), true))
+        .collect();
+    let reference_m: Vec<FileMeasures> = rm
+        .iter()
+        .enumerate()
+        .map(|(i, m)| measures(m, i, None, false))
+        .collect();
+
+    // Pooled histograms: the files' frame pairs together.
+    let pooled = |side: &[Motion], joint: Option<usize>| -> Vec<f64> {
+        let mut sum: Vec<f64> = Vec::new();
+        let mut total = 0.0;
+        for m in side {
+            let pos: Vec<Vec<DVec3>> = match joint {
+                Some(j) => m.positions.iter().map(|f| vec![f[j]]).collect(),
+                None => m.positions.clone(),
+            };
+            let count = (pos.len().saturating_sub(1) * pos[0].len()) as f64;
+            let h = speed_histogram(&pos, m.fps, SPEED_BIN, SPEED_TOP);
+            if sum.is_empty() {
+                sum = vec![0.0; h.len()];
+            }
+            for (s, v) in sum.iter_mut().zip(&h) {
+                *s += v * count;
+            }
+            total += count;
+        }
+        sum.iter_mut().for_each(|v| *v /= total.max(1.0));
+        sum
+    };
+    let (hg, hr) = (pooled(&gm, None), pooled(&rm, None));
+    let joint_speed_hellinger = common
+        .iter()
+        .enumerate()
+        .map(|(j, n)| {
+            (
+                n.clone(),
+                hellinger(&pooled(&gm, Some(j)), &pooled(&rm, Some(j))),
+            )
+        })
+        .collect();
+    let opt_spread = |v: Vec<f64>| (!v.is_empty()).then(|| spread(v.into_iter()));
+    Ok(Report {
+        jerk: [
+            spread(generated_m.iter().map(|m| m.jerk)),
+            spread(reference_m.iter().map(|m| m.jerk)),
+        ],
+        acceleration: [
+            spread(generated_m.iter().map(|m| m.acceleration)),
+            spread(reference_m.iter().map(|m| m.acceleration)),
+        ],
+        speed_hellinger: hellinger(&hg, &hr),
+        joint_speed_hellinger,
+        speed_histogram_generated: hg,
+        speed_histogram_reference: hr,
+        beat_consistency: opt_spread(
+            generated_m
+                .iter()
+                .filter_map(|m| m.beat_consistency)
+                .collect(),
+        ),
+        beat_consistency_mismatched: opt_spread(
+            generated_m
+                .iter()
+                .filter_map(|m| m.beat_consistency_mismatched)
+                .collect(),
+        ),
+        cca: opt_spread(generated_m.iter().filter_map(|m| m.cca).collect()),
+        generated: generated_m,
+        reference: reference_m,
+        notes,
+    })
+}
+
+impl Report {
+    /// The report for a person, one measure per line.
+    pub fn text(&self) -> String {
+        let mut s = String::new();
+        for n in &self.notes {
+            s.push_str(&format!("note: {n}\n"));
+        }
+        let pair = |name: &str, v: &[Spread; 2]| {
+            format!(
+                "{name:<24} generated {:.1} (sd {:.1} over files), reference {:.1} (sd {:.1}), ratio {:.2}\n",
+                v[0].mean,
+                v[0].std,
+                v[1].mean,
+                v[1].std,
+                v[0].mean / v[1].mean.max(1e-12)
+            )
+        };
+        s.push_str(&format!(
+            "{} generated and {} reference files\n",
+            self.generated.len(),
+            self.reference.len()
+        ));
+        s.push_str(&pair("jerk (units/s^3)", &self.jerk));
+        s.push_str(&pair("acceleration (units/s^2)", &self.acceleration));
+        s.push_str(&format!(
+            "{:<24} {:.3} (0 = the same histogram, 1 = disjoint)\n",
+            "speed Hellinger", self.speed_hellinger
+        ));
+        if let Some((worst, h)) = self
+            .joint_speed_hellinger
+            .iter()
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+        {
+            s.push_str(&format!("{:<24} {worst} {h:.3}\n", "  the farthest joint"));
+        }
+        match (self.beat_consistency, self.beat_consistency_mismatched) {
+            (Some(own), Some(other)) => s.push_str(&format!(
+                "{:<24} {:.3} with its own audio, {:.3} with another file's\n",
+                "beat consistency", own.mean, other.mean
+            )),
+            (Some(own), None) => s.push_str(&format!(
+                "{:<24} {:.3} with its own audio\n",
+                "beat consistency", own.mean
+            )),
+            _ => {}
+        }
+        if let Some(c) = self.cca {
+            s.push_str(&format!("{:<24} {:.3} (sd {:.3})\n", "CCA", c.mean, c.std));
+        }
+        s
+    }
+}
