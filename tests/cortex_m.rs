@@ -436,11 +436,37 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
         fast_vs_f32 <= 0.05 * sd,
         "fast-math int8 device vs f32 host {fast_vs_f32} > 5% of {sd}"
     );
+    // (4) int8 on the DSP-extension kernels (SMLAD; the `cortex-m-dsp` feature): exact
+    // integer sums like every variant, so bit for bit the host's scalar kernels again.
+    assert!(
+        run8.stdout.contains("INFO kernels scalar\n"),
+        "without the feature the device runs the scalar kernels"
+    );
+    let dsp = pcm_run(&["cortex-m-dsp"]);
+    assert!(
+        dsp.stdout.contains("INFO kernels cortex-m-dsp\n"),
+        "the device runs the DSP kernels"
+    );
+    let dev_dsp = dsp.standardised();
+    assert_eq!(dev_dsp.len(), host8.standardised.len());
+    let differing_dsp = dev_dsp
+        .iter()
+        .zip(&host8.standardised)
+        .filter(|(a, b)| a.to_bits() != b.to_bits())
+        .count();
     eprintln!(
-        "cortex-m-test: instructions per generated frame (median, emulated M4F): f32 from control {:.0}; int8 from PCM (front end included) {:.0}, with fast-math {:.0}; arena {} bytes",
+        "cortex-m-test: int8 PCM on the DSP kernels vs host scalar: {differing_dsp} values differ in bits"
+    );
+    assert_eq!(
+        differing_dsp, 0,
+        "the DSP kernels' int8 differs from the scalar's"
+    );
+    eprintln!(
+        "cortex-m-test: instructions per generated frame (median, emulated M4F): f32 from control {:.0}; int8 from PCM (front end included) {:.0}, with fast-math {:.0}, with the DSP kernels {:.0}; arena {} bytes",
         f32_instructions,
         run8.median_instructions(),
         fast.median_instructions(),
+        dsp.median_instructions(),
         4 * m8.arena_len()
     );
 }

@@ -262,6 +262,9 @@ fn main() -> ! {
         s.lookahead
     );
     emit(&mut out, &line);
+    line.clear();
+    let _ = writeln!(line, "INFO kernels {}", model.kernels().name());
+    emit(&mut out, &line);
 
     // SAFETY: the only reference ever made to ARENA, taken once here in `main`, which
     // never returns; no interrupt handler touches it.

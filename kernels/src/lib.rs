@@ -1,6 +1,7 @@
 //! Matrix-vector kernels for stylegestures' weight types, after tract-linalg's shape: a
 //! portable definition ([`Kernels`]), a scalar reference variant ([`scalar`]), and
-//! per-architecture variants (x86-64 AVX2 and AVX-512, aarch64 NEON).
+//! per-architecture variants (x86-64 AVX2 and AVX-512, aarch64 NEON, the Cortex-M DSP
+//! extension).
 //!
 //! Every kernel computes `y = W x` (or `y += W x`) for a row-major `W` stored as little-endian
 //! bytes, as the weight blob holds it:
@@ -21,6 +22,8 @@ extern crate std;
 #[cfg(target_arch = "aarch64")]
 mod aarch64;
 pub mod activation;
+#[cfg(target_arch = "arm")]
+mod arm;
 pub mod scalar;
 #[cfg(target_arch = "x86_64")]
 mod x86_64;
@@ -127,10 +130,15 @@ impl Kernels {
         {
             out[1] = aarch64::neon();
         }
+        #[cfg(target_arch = "arm")]
+        {
+            out[1] = arm::dsp();
+        }
         out.into_iter().flatten()
     }
 
-    /// The available variant called `name` (`scalar`, `avx2`, `avx512`, `avx512vnni`, `neon`).
+    /// The available variant called `name` (`scalar`, `avx2`, `avx512`, `avx512vnni`, `neon`,
+    /// `cortex-m-dsp`).
     pub fn by_name(name: &str) -> Option<Kernels> {
         Self::available().find(|k| k.name == name)
     }
@@ -320,12 +328,14 @@ pub(crate) fn int_rows(
     dot: impl Fn(&[u8], &[i16]) -> i32,
 ) {
     let dot4 = |r: [&[u8]; 4], x: &[i16]| [dot(r[0], x), dot(r[1], x), dot(r[2], x), dot(r[3], x)];
-    int_rows4(values, scales, x, xq, y, accumulate, &dot, dot4)
+    int_rows4(values, scales, x, xq, y, accumulate, |_| {}, &dot, dot4)
 }
 
 /// As [`int_rows`], four rows at a time through `dot4` (a variant can load the activations
 /// once for four weight streams); `dot` takes the last `rows % 4`. Each row's blocks are
-/// summed in the same order either way, so the results are the same bits.
+/// summed in the same order either way, so the results are the same bits. `arrange` may
+/// reorder the quantised activations once per vector, for a variant whose dots read them in
+/// another order (blocks of [`INT_BLOCK`] stay in place).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn int_rows4(
@@ -335,6 +345,7 @@ pub(crate) fn int_rows4(
     xq: &mut [i16],
     y: &mut [f32],
     accumulate: bool,
+    arrange: impl Fn(&mut [i16]),
     dot: impl Fn(&[u8], &[i16]) -> i32,
     dot4: impl Fn([&[u8]; 4], &[i16]) -> [i32; 4],
 ) {
@@ -342,6 +353,7 @@ pub(crate) fn int_rows4(
         y.iter_mut().for_each(|v| *v = f32::NAN);
         return;
     };
+    arrange(xq);
     let xq = &xq[..];
     let cols = xq.len();
     if cols == 0 {

@@ -58,6 +58,7 @@ fn matvec_i8_rows(
         xq,
         y,
         accumulate,
+        |_| {},
         |r, x| dot_i8(r, x),
         |r, x| dot4_i8(r, x),
     )
@@ -93,6 +94,7 @@ fn matvec_i8_vnni_rows(
         xq,
         y,
         accumulate,
+        |_| {},
         |r, x| dot_i8_vnni(r, x),
         |r, x| dot4_i8_vnni(r, x),
     )
