@@ -24,6 +24,7 @@ mod aarch64;
 pub mod activation;
 #[cfg(target_arch = "arm")]
 mod arm;
+pub mod fft;
 pub mod scalar;
 #[cfg(target_arch = "x86_64")]
 mod x86_64;

@@ -124,97 +124,13 @@ impl MelConfig {
     }
 }
 
-// ---------------------------------------------------------------------------------------
-// Slaney mel filterbank, computed the way librosa.filters.mel does (float64, cast to f32).
+mod mel;
+mod ring;
 
-const F_SP: f64 = 200.0 / 3.0;
-const MIN_LOG_HZ: f64 = 1000.0;
-const MIN_LOG_MEL: f64 = MIN_LOG_HZ / F_SP;
-
-fn log_step() -> f64 {
-    libm::log(6.4) / 27.0
-}
-
-fn hz_to_mel(hz: f64) -> f64 {
-    if hz >= MIN_LOG_HZ {
-        MIN_LOG_MEL + libm::log(hz / MIN_LOG_HZ) / log_step()
-    } else {
-        hz / F_SP
-    }
-}
-
-fn mel_to_hz(mel: f64) -> f64 {
-    if mel >= MIN_LOG_MEL {
-        MIN_LOG_HZ * libm::exp(log_step() * (mel - MIN_LOG_MEL))
-    } else {
-        F_SP * mel
-    }
-}
-
-/// The `n_mels + 2` band edges: `mel_to_hz(np.linspace(hz_to_mel(fmin), hz_to_mel(fmax)))`.
-struct MelPoints {
-    lo: f64,
-    hi: f64,
-    count: usize,
-}
-
-impl MelPoints {
-    fn new(cfg: &MelConfig) -> Self {
-        MelPoints {
-            lo: hz_to_mel(cfg.fmin as f64),
-            hi: hz_to_mel(cfg.fmax as f64),
-            count: cfg.n_mels + 2,
-        }
-    }
-
-    fn hz(&self, i: usize) -> f64 {
-        // np.linspace: start + i * step, with the end point set exactly.
-        let mel = if i + 1 >= self.count {
-            self.hi
-        } else {
-            i as f64 * ((self.hi - self.lo) / (self.count - 1) as f64) + self.lo
-        };
-        mel_to_hz(mel)
-    }
-}
-
-/// librosa's filter weight (`librosa.filters.mel(..., htk=False, norm='slaney')`) of mel
-/// band `mel` at FFT bin `bin`; 0 outside the filterbank. Exposed for tests.
-pub fn mel_filter_weight(cfg: &MelConfig, mel: usize, bin: usize) -> f32 {
-    if cfg.validate().is_err() || mel >= cfg.n_mels || bin >= cfg.n_bins() {
-        return 0.0;
-    }
-    filter_weight(cfg, &MelPoints::new(cfg), mel, bin)
-}
-
-fn filter_weight(cfg: &MelConfig, pts: &MelPoints, mel: usize, bin: usize) -> f32 {
-    let (lo, mid, hi) = (pts.hz(mel), pts.hz(mel + 1), pts.hz(mel + 2));
-    let f = cfg.bin_hz(bin);
-    let lower = -(lo - f) / (mid - lo);
-    let upper = (hi - f) / (hi - mid);
-    // librosa stores the triangle into a float32 array, then scales it in float64.
-    let tri = lower.min(upper).max(0.0) as f32;
-    (tri as f64 * (2.0 / (hi - lo))) as f32
-}
-
-/// Calls `f(mel, first_bin, n_bins)` for each filter's non-zero bin range, i.e. the bins
-/// strictly between the filter's outer edges. Both edges grow with `mel`, so one sweep
-/// over the bins finds them all.
-fn for_each_filter_range(cfg: &MelConfig, mut f: impl FnMut(usize, usize, usize)) {
-    let pts = MelPoints::new(cfg);
-    let bins = cfg.n_bins();
-    let (mut start, mut end) = (0usize, 0usize);
-    for mel in 0..cfg.n_mels {
-        let (lo, hi) = (pts.hz(mel), pts.hz(mel + 2));
-        while start < bins && cfg.bin_hz(start) <= lo {
-            start += 1;
-        }
-        while end < bins && cfg.bin_hz(end) < hi {
-            end += 1;
-        }
-        f(mel, start, end.saturating_sub(start));
-    }
-}
+pub use mel::mel_filter_weight;
+use mel::{fill_filters, for_each_filter_range, MelPoints};
+use ring::{source_index, Ring};
+use stylegestures_kernels::fft::{fft, fill_twiddles, real_power};
 
 // ---------------------------------------------------------------------------------------
 // Arena layout.
@@ -271,154 +187,6 @@ impl Layout {
             .iter()
             .try_fold(0usize, |acc, &p| acc.checked_add(p))
             .ok_or(Error::SizeOverflow)
-    }
-}
-
-// ---------------------------------------------------------------------------------------
-// Sample history.
-
-/// The last `buf.len()` samples of the stream; sample `i` (absolute index) sits at
-/// `i mod buf.len()` relative to where the stream started.
-struct Ring<'a> {
-    buf: &'a mut [f32],
-    /// Where the next sample goes.
-    write: usize,
-    /// Samples pushed since the last reset.
-    received: u64,
-}
-
-impl Ring<'_> {
-    fn reset(&mut self) {
-        self.write = 0;
-        self.received = 0;
-    }
-
-    fn extend(&mut self, samples: &[f32]) {
-        let cap = self.buf.len();
-        // Only the newest `cap` samples can ever be read back.
-        let skip = samples.len().saturating_sub(cap);
-        self.write = (self.write + skip % cap) % cap;
-        let mut rest = &samples[skip..];
-        while !rest.is_empty() {
-            let n = rest.len().min(cap - self.write);
-            self.buf[self.write..self.write + n].copy_from_slice(&rest[..n]);
-            self.write = (self.write + n) % cap;
-            rest = &rest[n..];
-        }
-        self.received = self.received.saturating_add(samples.len() as u64);
-    }
-
-    /// Ring position of absolute sample `i`, if it is still held.
-    fn pos(&self, i: u64) -> Option<usize> {
-        let cap = self.buf.len();
-        let back = self.received.checked_sub(i)?;
-        if back == 0 || back > cap as u64 {
-            return None;
-        }
-        Some((self.write + cap - back as usize) % cap)
-    }
-
-    fn get(&self, i: u64) -> f32 {
-        self.pos(i).map_or(0.0, |p| self.buf[p])
-    }
-
-    /// Copies samples `first .. first + out.len()` (all held) into `out`.
-    fn copy_to(&self, first: u64, out: &mut [f32]) {
-        let Some(p) = self.pos(first) else {
-            out.fill(0.0);
-            return;
-        };
-        let n = out.len().min(self.buf.len() - p);
-        out[..n].copy_from_slice(&self.buf[p..p + n]);
-        let m = out.len() - n;
-        out[n..].copy_from_slice(&self.buf[..m]);
-    }
-}
-
-/// Index of the signal sample that padded position `s` reads, for a signal of `n`
-/// samples; `None` means zero.
-fn source_index(s: i64, n: u64, pad: PadMode) -> Option<u64> {
-    if s >= 0 && (s as u64) < n {
-        return Some(s as u64);
-    }
-    match (pad, n) {
-        (PadMode::Constant, _) | (PadMode::Reflect, 0) => None,
-        (PadMode::Reflect, 1) => Some(0),
-        (PadMode::Reflect, _) => {
-            // numpy's reflect is periodic with period 2(n-1) once the pad outgrows the signal.
-            let period = 2 * (n as i128 - 1);
-            let r = (s as i128).rem_euclid(period);
-            Some(if r < n as i128 {
-                r as u64
-            } else {
-                (period - r) as u64
-            })
-        }
-    }
-}
-
-// ---------------------------------------------------------------------------------------
-// FFT.
-
-/// In-place radix-2 complex FFT of `buf.len() / 2` interleaved (re, im) points.
-/// `tw[2k], tw[2k+1]` hold `exp(-2πik/N)` for the real length `N = buf.len()`.
-fn fft(buf: &mut [f32], tw: &[f32]) {
-    let m = buf.len() / 2;
-    if m < 2 {
-        return;
-    }
-    bit_reverse(buf, m);
-    let mut len = 2;
-    while len <= m {
-        let half = len / 2;
-        // W_len^j = W_N^(j * N / len).
-        let stride = 2 * m / len;
-        for block in buf.chunks_exact_mut(2 * len) {
-            let (a, b) = block.split_at_mut(len);
-            for j in 0..half {
-                let (wr, wi) = (tw[2 * j * stride], tw[2 * j * stride + 1]);
-                let (br, bi) = (b[2 * j], b[2 * j + 1]);
-                let tr = br * wr - bi * wi;
-                let ti = br * wi + bi * wr;
-                let (ar, ai) = (a[2 * j], a[2 * j + 1]);
-                a[2 * j] = ar + tr;
-                a[2 * j + 1] = ai + ti;
-                b[2 * j] = ar - tr;
-                b[2 * j + 1] = ai - ti;
-            }
-        }
-        len *= 2;
-    }
-}
-
-fn bit_reverse(buf: &mut [f32], m: usize) {
-    let shift = usize::BITS - m.trailing_zeros();
-    for i in 0..m {
-        let j = i.reverse_bits() >> shift;
-        if i < j {
-            buf.swap(2 * i, 2 * j);
-            buf.swap(2 * i + 1, 2 * j + 1);
-        }
-    }
-}
-
-/// `|X[k]|^2` for `k = 0..=N/2` of the real signal whose samples were packed pairwise
-/// as complex values `z[j] = x[2j] + i x[2j+1]` and transformed by [`fft`] into `z`.
-fn real_power(z: &[f32], tw: &[f32], power: &mut [f32]) {
-    let m = z.len() / 2;
-    let (z0r, z0i) = (z[0], z[1]);
-    power[0] = (z0r + z0i) * (z0r + z0i);
-    power[m] = (z0r - z0i) * (z0r - z0i);
-    for k in 1..m {
-        let (ar, ai) = (z[2 * k], z[2 * k + 1]);
-        let (br, bi) = (z[2 * (m - k)], -z[2 * (m - k) + 1]);
-        // Even part E = (Z[k] + conj Z[m-k]) / 2, odd part O = (Z[k] - conj Z[m-k]) / 2i.
-        let (er, ei) = (0.5 * (ar + br), 0.5 * (ai + bi));
-        let (or, oi) = (0.5 * (ai - bi), -0.5 * (ar - br));
-        let (wr, wi) = (tw[2 * k], tw[2 * k + 1]);
-        let xr = er + (or * wr - oi * wi);
-        let xi = ei + (or * wi + oi * wr);
-        power[k] = xr * xr + xi * xi;
     }
 }
 
@@ -484,11 +252,7 @@ impl<'a> MelFrontend<'a> {
             twiddles,
             ranges,
             weights,
-            ring: Ring {
-                buf: ring,
-                write: 0,
-                received: 0,
-            },
+            ring: Ring::new(ring),
             work,
             power,
             out,
@@ -633,33 +397,9 @@ fn fill_window(w: &mut [f32]) {
     }
 }
 
-/// `exp(-2πik/N)` for `k < N/2`, interleaved (re, im), `N = tw.len()`.
-fn fill_twiddles(tw: &mut [f32]) {
-    let n = tw.len() as f64;
-    for (k, pair) in tw.chunks_exact_mut(2).enumerate() {
-        let phi = -2.0 * core::f64::consts::PI * k as f64 / n;
-        pair[0] = libm::cos(phi) as f32;
-        pair[1] = libm::sin(phi) as f32;
-    }
-}
-
-/// Stores each filter's bin range in `ranges` and its non-zero weights in `weights`.
-fn fill_filters(cfg: &MelConfig, ranges: &mut [f32], weights: &mut [f32]) {
-    let pts = MelPoints::new(cfg);
-    let mut offset = 0;
-    for_each_filter_range(cfg, |mel, start, len| {
-        // Exact: start and len are at most 2^19 + 1 (MAX_N_FFT / 2 + 1).
-        ranges[2 * mel] = start as f32;
-        ranges[2 * mel + 1] = len as f32;
-        for (j, w) in weights[offset..offset + len].iter_mut().enumerate() {
-            *w = filter_weight(cfg, &pts, mel, start + j);
-        }
-        offset += len;
-    });
-}
-
 #[cfg(test)]
 mod tests {
+    use super::mel::filter_weight;
     use super::*;
 
     fn cfg(n_fft: usize, hop: usize, pad: PadMode) -> MelConfig {
