@@ -3,30 +3,24 @@
 //! the `stylegestures` CLI. No training stack: training (burn), the data set pipeline and
 //! the synthetic demo speaker live in the `stylegestures-train` crate (`train/`), which
 //! depends on this one, never the other way round.
+//!
+//! By topic:
+//! * [`io`]: `.npy` arrays, atomic files, printing, progress bars;
+//! * [`audio`]: WAV reading, resampling, the log-mel feature recipe;
+//! * [`motion`]: BVH files, rotations, the pose feature layout, poses back to BVH, motion
+//!   statistics and the GENEA measures, drawing;
+//! * [`flow`]: the flow's parameters, the f64 likelihood, export and quantisation to the blob,
+//!   synthesis and streaming, inspect, bench, evaluate;
+//! * [`import`]: original PyTorch checkpoints (pickle, zip, hparams, state dict to flow, blob);
+//! * [`cli`]: what the command lines share (handing training commands to their binary).
+//!
+//! What may use what: `io` uses nothing here; `audio` and `motion` use `io`; `flow` uses all
+//! three; `import` uses `flow` (to build blobs); `cli` uses anything. The runtime and the
+//! weight format (other crates) never use this one.
 
 pub mod audio;
-pub mod bench;
-pub mod bvh;
-pub mod bvh_out;
-pub mod evaluate;
-pub mod export;
-pub mod features;
-pub mod flow_params;
-pub mod fsutil;
-pub mod genea;
-pub mod handoff;
+pub mod cli;
+pub mod flow;
 pub mod import;
-pub mod import_model;
-pub mod inspect;
-pub mod likelihood;
-pub mod linalg;
-pub mod motion_stats;
-pub mod npyio;
-pub mod pose;
-pub mod progress;
-pub mod render;
-pub mod rotation;
-pub mod stdout;
-pub mod stream;
-pub mod synthesis;
-pub mod torch_flow;
+pub mod io;
+pub mod motion;

@@ -3,9 +3,11 @@
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
-use stylegestures::export::Quant;
+use stylegestures::flow::export::Quant;
+use stylegestures::flow::{bench, evaluate, inspect, synthesis};
+use stylegestures::import::to_blob as import_model;
+use stylegestures::io::{files as fsutil, npy as npyio};
 use stylegestures::out;
-use stylegestures::{bench, evaluate, fsutil, import_model, inspect, npyio, synthesis};
 use stylegestures_runtime::Kernels;
 
 #[derive(Parser)]
@@ -263,7 +265,7 @@ fn run(cli: Cli) -> Result<()> {
                 if output.is_none() && raw_out.is_none() {
                     bail!("give an output file with -o OUT.bvh (or --raw-out P.npy)");
                 }
-                let bar = stylegestures::progress::bar(0, "synthesising");
+                let bar = stylegestures::io::progress::bar(0, "synthesising");
                 let poses = synthesis::synth_wav_progress(
                     &m,
                     speech,
@@ -281,11 +283,11 @@ fn run(cli: Cli) -> Result<()> {
                 npyio::write_npy(raw, &[poses.frames(), poses.dim], &poses.standardised)?;
             }
             if let Some(out) = &output {
-                let text = stylegestures::bvh_out::poses_to_bvh(&m, &poses)?;
+                let text = stylegestures::motion::from_poses::poses_to_bvh(&m, &poses)?;
                 fsutil::write_atomic(out, text.as_bytes())?;
                 eprintln!("wrote {} frames to {}", poses.frames(), out.display());
                 if let Some(video) = &render {
-                    let bvh = stylegestures::bvh::Bvh::parse(&text)?;
+                    let bvh = stylegestures::motion::bvh::Bvh::parse(&text)?;
                     render_motion(&bvh, speech.as_deref(), video, false, 480)?;
                 }
             } else if raw_out.is_none() {
@@ -300,7 +302,7 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let audio = stylegestures::audio::read_wav(&speech)?;
             let rate = sample_rate.unwrap_or(audio.sample_rate);
-            let cfg = stylegestures::features::stylegestures_mel_config(rate, pad.into())
+            let cfg = stylegestures::audio::features::stylegestures_mel_config(rate, pad.into())
                 .with_context(|| format!("{}", speech.display()))?;
             let mel = stylegestures::audio::log_mel(&audio, &cfg)
                 .with_context(|| format!("{}", speech.display()))?;
@@ -326,15 +328,15 @@ fn run(cli: Cli) -> Result<()> {
             eprintln!(
                 "stream: s16le mono at {model_rate} Hz in, one pose per {} ms out; latency {:.0} ms",
                 1000 / m.blob().features.fps,
-                1000.0 * stylegestures::stream::latency_s(&m)
+                1000.0 * stylegestures::flow::stream::latency_s(&m)
             );
             let format = match format {
-                StreamFormatArg::Jsonl => stylegestures::stream::StreamFormat::Jsonl,
-                StreamFormatArg::Bvh => stylegestures::stream::StreamFormat::Bvh,
+                StreamFormatArg::Jsonl => stylegestures::flow::stream::StreamFormat::Jsonl,
+                StreamFormatArg::Bvh => stylegestures::flow::stream::StreamFormat::Bvh,
             };
             let stdout = std::io::stdout();
             let mut out = stdout.lock();
-            match stylegestures::stream::stream(
+            match stylegestures::flow::stream::stream(
                 &m,
                 std::io::stdin().lock(),
                 &mut out,
@@ -360,7 +362,7 @@ fn run(cli: Cli) -> Result<()> {
             side,
             height,
         } => {
-            let bvh = stylegestures::bvh::Bvh::from_file(&motion)?;
+            let bvh = stylegestures::motion::bvh::Bvh::from_file(&motion)?;
             render_motion(&bvh, audio.as_deref(), &output, side, height as usize)?;
         }
         Command::Evaluate {
@@ -378,9 +380,9 @@ fn run(cli: Cli) -> Result<()> {
                 if motions.is_empty() {
                     bail!("evaluate --reference: give the generated BVH files to compare");
                 }
-                let report = stylegestures::genea::compare(
+                let report = stylegestures::motion::genea::compare(
                     &motions,
-                    &stylegestures::genea::bvh_files(reference)?,
+                    &stylegestures::motion::genea::bvh_files(reference)?,
                     &audio,
                 )?;
                 if json {
@@ -454,7 +456,7 @@ fn run(cli: Cli) -> Result<()> {
                 },
                 notes,
             };
-            let spinner = stylegestures::progress::spinner(&format!(
+            let spinner = stylegestures::io::progress::spinner(&format!(
                 "importing {}: reading, folding and quantising",
                 checkpoint.display()
             ));
@@ -465,10 +467,10 @@ fn run(cli: Cli) -> Result<()> {
             eprintln!("wrote {} ({} bytes)", output.display(), blob.len());
         }
         Command::Nll { model, x, cond } => {
-            let input = stylegestures::likelihood::NllInputs::read(&x, &cond)?;
+            let input = stylegestures::flow::likelihood::NllInputs::read(&x, &cond)?;
             let bytes = synthesis::load_model_bytes(Some(&model))?;
             let m = synthesis::model(&bytes)?;
-            let nll = stylegestures::likelihood::nll(
+            let nll = stylegestures::flow::likelihood::nll(
                 &m,
                 &input.x,
                 &input.cond,
@@ -529,17 +531,18 @@ fn run(cli: Cli) -> Result<()> {
 
 /// `render` and `synth --render`: draws `bvh` into `out` with a progress bar.
 fn render_motion(
-    bvh: &stylegestures::bvh::Bvh,
+    bvh: &stylegestures::motion::bvh::Bvh,
     audio: Option<&std::path::Path>,
     out: &std::path::Path,
     side: bool,
     height: usize,
 ) -> Result<()> {
-    let opts = stylegestures::render::RenderOptions { height, side };
-    let bar = stylegestures::progress::bar(bvh.frames() as u64, "drawing");
-    let done = stylegestures::render::encode::render_file(bvh, audio, out, opts, &mut |f| {
-        bar.set_position(f as u64)
-    })?;
+    let opts = stylegestures::motion::render::RenderOptions { height, side };
+    let bar = stylegestures::io::progress::bar(bvh.frames() as u64, "drawing");
+    let done =
+        stylegestures::motion::render::encode::render_file(bvh, audio, out, opts, &mut |f| {
+            bar.set_position(f as u64)
+        })?;
     bar.finish_and_clear();
     eprintln!(
         "drew {} frames ({}x{}) to {}",
@@ -552,10 +555,10 @@ fn render_motion(
 }
 
 fn main() {
-    stylegestures::fsutil::report_file_size_limit();
+    stylegestures::io::files::report_file_size_limit();
     // train, export, heldout-nll, make-demo-data, `bench --train` and `nll` of a run folder
     // are the training binary's: hand them on before parsing.
-    if let Some(code) = stylegestures::handoff::hand_off_training_command() {
+    if let Some(code) = stylegestures::cli::handoff::hand_off_training_command() {
         std::process::exit(code);
     }
     if let Err(e) = run(Cli::parse()) {

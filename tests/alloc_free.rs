@@ -13,7 +13,7 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn no_allocation_per_frame() {
-    let blob = stylegestures::synthesis::DEFAULT_MODEL;
+    let blob = stylegestures::flow::synthesis::DEFAULT_MODEL;
     let model = Model::from_bytes(blob).unwrap();
     let mut arena = vec![0f32; model.arena_len()];
     let control = vec![0.25f32; model.sizes().control];

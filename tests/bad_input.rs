@@ -13,7 +13,7 @@ mod bad_input_table;
 use bad_input_table::{check_doc_section, normalise, table};
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use stylegestures::export::Quant;
+use stylegestures::flow::export::Quant;
 
 /// One row of the table.
 struct Case {

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 use stylegestures::audio::{read_wav, Audio};
-use stylegestures::synthesis::{model, synth_audio, DEFAULT_MODEL};
+use stylegestures::flow::synthesis::{model, synth_audio, DEFAULT_MODEL};
 use stylegestures_runtime::rng::Pcg32;
 
 /// `[pause, speech, pause, speech, pause]` with a low noise floor; returns the audio and a

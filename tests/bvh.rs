@@ -6,12 +6,12 @@ use std::collections::{BTreeSet, HashMap};
 use std::f64::consts::PI;
 use std::path::PathBuf;
 use std::sync::OnceLock;
-use stylegestures::bvh::{Bvh, BvhError};
-use stylegestures::pose::{
+use stylegestures::motion::bvh::{Bvh, BvhError};
+use stylegestures::motion::pose::{
     bvh_to_features, constant_frame, decimate, features_to_bvh, hip_centric, mirror, PoseLayout,
     GENEA_JOINTS,
 };
-use stylegestures::rotation::{
+use stylegestures::motion::rotation::{
     euler_to_quat, expmap_to_quat, quat_to_euler, quat_to_expmap, rotation_distance_deg,
     unroll_expmaps, Axis,
 };
@@ -384,7 +384,7 @@ fn mirroring_twice_is_identity() {
             assert_eq!(ml[k], expect);
         }
         let xr = b.joints[0]
-            .channel_index(stylegestures::bvh::Channel::Xposition)
+            .channel_index(stylegestures::motion::bvh::Channel::Xposition)
             .expect("x");
         assert_eq!(m.frame(f)[xr], -b.frame(f)[xr]);
     }

@@ -5,7 +5,7 @@ mod common;
 use common::*;
 use std::path::{Path, PathBuf};
 use stylegestures::audio::{read_wav, Audio};
-use stylegestures::npyio::{read_npy, write_npy};
+use stylegestures::io::npy::{read_npy, write_npy};
 
 /// `import-torch` of the fixture model in `model_dir` to `blob`.
 fn import_via_cli(model_dir: &Path, blob: &Path) {
@@ -23,7 +23,7 @@ fn import_via_cli(model_dir: &Path, blob: &Path) {
 
 fn bvh_frames(path: &Path) -> usize {
     let text = std::fs::read_to_string(path).unwrap();
-    let bvh = stylegestures::bvh::Bvh::parse(&text).unwrap();
+    let bvh = stylegestures::motion::bvh::Bvh::parse(&text).unwrap();
     bvh.frames()
 }
 
@@ -295,9 +295,10 @@ fn inspect_and_bench_report_the_model() {
         text.contains("flow_steps") && text.contains("features.pad"),
         "{text}"
     );
-    let temperature = stylegestures::synthesis::model(stylegestures::synthesis::DEFAULT_MODEL)
-        .unwrap()
-        .default_temperature();
+    let temperature =
+        stylegestures::flow::synthesis::model(stylegestures::flow::synthesis::DEFAULT_MODEL)
+            .unwrap()
+            .default_temperature();
     assert!(
         text.contains(&format!(
             "default_temperature      {}\n",
@@ -305,14 +306,15 @@ fn inspect_and_bench_report_the_model() {
         )),
         "inspect shows the blob's default temperature: {text}"
     );
-    let coupling = match stylegestures::synthesis::model(stylegestures::synthesis::DEFAULT_MODEL)
-        .unwrap()
-        .blob()
-        .coupling
-    {
-        stylegestures_weights::CouplingScale::Sigmoid => "sigmoid(h + 2)".to_string(),
-        stylegestures_weights::CouplingScale::Exp { bound } => format!("exp({bound} tanh"),
-    };
+    let coupling =
+        match stylegestures::flow::synthesis::model(stylegestures::flow::synthesis::DEFAULT_MODEL)
+            .unwrap()
+            .blob()
+            .coupling
+        {
+            stylegestures_weights::CouplingScale::Sigmoid => "sigmoid(h + 2)".to_string(),
+            stylegestures_weights::CouplingScale::Exp { bound } => format!("exp({bound} tanh"),
+        };
     assert!(
         text.contains(&format!("coupling_scale           {coupling}")),
         "inspect shows the coupling scale: {text}"

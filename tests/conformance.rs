@@ -3,8 +3,8 @@
 
 mod common;
 use common::*;
-use stylegestures::export::Quant;
-use stylegestures::synthesis::{model, synth_control};
+use stylegestures::flow::export::Quant;
+use stylegestures::flow::synthesis::{model, synth_control};
 use stylegestures_runtime::{Model, Synthesizer};
 
 /// Runs both batch items of a fixture-B file; returns (max abs error, reference std).

@@ -16,8 +16,8 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
-use stylegestures::export::Quant;
-use stylegestures::synthesis::{model, synth_control};
+use stylegestures::flow::export::Quant;
+use stylegestures::flow::synthesis::{model, synth_control};
 
 const TARGET: &str = "thumbv7em-none-eabihf";
 /// f32 weights (~3.6 MB) fit the 4 MiB code SSRAM with the program (see cortex-m-test/memory.x).
@@ -393,7 +393,7 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
     );
     let mut scalar8 = m8.clone();
     scalar8.set_kernels(stylegestures_runtime::Kernels::SCALAR);
-    let host8 = stylegestures::synthesis::synth_audio(&scalar8, &audio, 0, 1.0).unwrap();
+    let host8 = stylegestures::flow::synthesis::synth_audio(&scalar8, &audio, 0, 1.0).unwrap();
     let dev8 = run8.standardised();
     assert_eq!(dev8.len(), host8.standardised.len());
     let vs_host8 = max_abs_diff(&dev8, &host8.standardised);
@@ -409,7 +409,7 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
         differing8, 0,
         "int8 PCM device vs host scalar: {differing8} values differ (max abs diff {vs_host8})"
     );
-    let host32 = stylegestures::synthesis::synth_audio(&m, &audio, 0, 1.0).unwrap();
+    let host32 = stylegestures::flow::synthesis::synth_audio(&m, &audio, 0, 1.0).unwrap();
     let sd = std_dev(&host32.standardised);
     let vs_f32 = max_abs_diff(&dev8, &host32.standardised);
     eprintln!(

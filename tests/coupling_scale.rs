@@ -3,11 +3,11 @@
 
 mod common;
 use common::*;
-use stylegestures::export::{build_blob, BlobMeta, Quant};
-use stylegestures::flow_params::FlowParams;
+use stylegestures::flow::export::{build_blob, BlobMeta, Quant};
+use stylegestures::flow::params::FlowParams;
+use stylegestures::flow::synthesis::{model, synth_control};
 use stylegestures::import::load_state_dict;
-use stylegestures::synthesis::{model, synth_control};
-use stylegestures::torch_flow::{flow_from_state_dict, TorchLayout};
+use stylegestures::import::state_dict::{flow_from_state_dict, TorchLayout};
 use stylegestures_weights::{Blob, CellType, CouplingScale, PadMode, Prior};
 
 /// A fixture's flow as the original code saved it (its sigmoid coupling scale).
@@ -58,7 +58,7 @@ fn round_trip_error(coupling: CouplingScale) -> f64 {
             cond[k * generated + g] = v;
         }
     }
-    let (back, _) = stylegestures::likelihood::forward(&m, &x, &cond, 1, generated)
+    let (back, _) = stylegestures::flow::likelihood::forward(&m, &x, &cond, 1, generated)
         .unwrap()
         .remove(0);
     let mut worst = 0f64;

@@ -3,9 +3,9 @@
 
 mod common;
 use common::*;
-use stylegestures::export::Quant;
-use stylegestures::likelihood::nll;
-use stylegestures::synthesis::model;
+use stylegestures::flow::export::Quant;
+use stylegestures::flow::likelihood::nll;
+use stylegestures::flow::synthesis::model;
 
 #[test]
 fn blob_nll_matches_reference() {

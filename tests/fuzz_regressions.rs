@@ -16,20 +16,20 @@ fn fixture(name: &str) -> Vec<u8> {
 fn deeply_nested_npy_header_is_refused_at_once() {
     // 166 bytes of `[[[[...` in the header dict: the header parser took 58 s on it.
     let t = Instant::now();
-    assert!(stylegestures::npyio::parse_npy(&fixture("npy_deep_nesting.npy")).is_err());
+    assert!(stylegestures::io::npy::parse_npy(&fixture("npy_deep_nesting.npy")).is_err());
     // The same nesting in plain text.
     let header = format!("{{'descr': {}'<f4', 'shape': (1,), }}\n", "[".repeat(40));
     let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
     bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
     bytes.extend_from_slice(header.as_bytes());
     bytes.extend_from_slice(&1f32.to_le_bytes());
-    let err = stylegestures::npyio::parse_npy(&bytes).unwrap_err();
+    let err = stylegestures::io::npy::parse_npy(&bytes).unwrap_err();
     assert!(err.to_string().contains("nests too deeply"), "{err}");
     // Generous: a debug build on a loaded machine; the bug took a minute.
     assert!(t.elapsed().as_secs_f64() < 5.0);
     // A real header still reads.
-    let ok = stylegestures::npyio::npy_bytes(&[2, 3], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]).unwrap();
-    let a = stylegestures::npyio::parse_npy(&ok).unwrap();
+    let ok = stylegestures::io::npy::npy_bytes(&[2, 3], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]).unwrap();
+    let a = stylegestures::io::npy::parse_npy(&ok).unwrap();
     assert_eq!((a.shape, a.data.len()), (vec![2, 3], 6));
 }
 
@@ -46,7 +46,7 @@ fn huge_pcm_samples_are_an_error_not_infinite_features() {
         sample_rate: 16000,
         samples,
     };
-    let cfg = stylegestures::features::stylegestures_mel_config(
+    let cfg = stylegestures::audio::features::stylegestures_mel_config(
         16000,
         stylegestures_weights::PadMode::Constant,
     )

@@ -7,7 +7,9 @@ mod common;
 use common::*;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
-use stylegestures::genea::{beat_consistency, compare, first_canonical_correlation, hand_beats};
+use stylegestures::motion::genea::{
+    beat_consistency, compare, first_canonical_correlation, hand_beats,
+};
 
 /// A two-joint BVH (Hips with position channels, a RightHand 10 units above it, no rotation)
 /// whose root x is `x(frame)`, at `fps`.

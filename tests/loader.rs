@@ -2,7 +2,7 @@
 
 mod common;
 use common::*;
-use stylegestures::export::Quant;
+use stylegestures::flow::export::Quant;
 use stylegestures_runtime::rng::Pcg32;
 use stylegestures_runtime::Model;
 use stylegestures_weights::{crc32, Blob, Error};

@@ -6,7 +6,7 @@ use stylegestures_runtime::frontend::{mel_filter_weight, MelConfig, MelFrontend}
 use stylegestures_runtime::weights::PadMode;
 
 const STEMS: [&str; 3] = ["arctic_a0007", "espeak_en_16k", "espeak_en_44k1"];
-const FLOOR: f32 = stylegestures::features::POWER_FLOOR;
+const FLOOR: f32 = stylegestures::audio::features::POWER_FLOOR;
 
 fn fixture(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -34,7 +34,7 @@ fn read_npy(name: &str) -> (Vec<u64>, Vec<f64>) {
 /// The StyleGestures recipe (n_fft 2048, hop sr/20, 27 bands 0-8000 Hz, floor 1e-10), as the
 /// librosa references were made with it.
 fn config(sample_rate: u32, pad: PadMode) -> MelConfig {
-    stylegestures::features::recipe(sample_rate, pad)
+    stylegestures::audio::features::recipe(sample_rate, pad)
 }
 
 fn pad_name(pad: PadMode) -> &'static str {

@@ -107,7 +107,7 @@ fn bvh(joints: usize, frames: u64, body: &str) -> Vec<u8> {
 
 #[test]
 fn bvh_headers_that_claim_2_to_the_40_frames() {
-    let parse = |b: &[u8]| stylegestures::bvh::Bvh::parse(std::str::from_utf8(b).unwrap());
+    let parse = |b: &[u8]| stylegestures::motion::bvh::Bvh::parse(std::str::from_utf8(b).unwrap());
     // Two real frames under a claim of 2^40.
     let two = format!("{0}\n{0}\n", ["0"; 3].join(" "));
     within_budget("BVH claiming 2^40 frames", &bvh(1, HUGE, &two), parse);
@@ -142,7 +142,7 @@ fn npy(shape: &str, data: &[u8]) -> Vec<u8> {
 
 #[test]
 fn npy_headers_that_claim_2_to_the_40_elements() {
-    let parse = stylegestures::npyio::parse_npy;
+    let parse = stylegestures::io::npy::parse_npy;
     let data = [0u8; 64];
     for shape in [
         "(1099511627776,)",
@@ -255,7 +255,7 @@ fn torch_checkpoints_that_claim_huge_entries_and_storages() {
 #[test]
 fn blobs_that_claim_huge_tensors_are_read_in_place() {
     // Loading is zero-copy: the blob is validated where it lies, with no allocation at all.
-    let blob = stylegestures::synthesis::DEFAULT_MODEL.to_vec();
+    let blob = stylegestures::flow::synthesis::DEFAULT_MODEL.to_vec();
     let run = measure(|| stylegestures_runtime::Model::from_bytes(&blob).is_ok());
     assert!(run.value);
     assert_eq!(run.allocations, 0, "loading a blob allocated");

@@ -7,8 +7,8 @@ mod common;
 use common::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use stylegestures::bvh::Bvh;
-use stylegestures::render::{RenderOptions, Renderer};
+use stylegestures::motion::bvh::Bvh;
+use stylegestures::motion::render::{RenderOptions, Renderer};
 
 fn speech_wav() -> PathBuf {
     root().join("examples/speech.wav")

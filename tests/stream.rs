@@ -7,7 +7,7 @@ use common::*;
 use std::io::{BufRead, BufReader, Write};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
-use stylegestures::bvh::Bvh;
+use stylegestures::motion::bvh::Bvh;
 
 /// The example speech as s16le bytes, and its sample rate.
 fn speech_pcm() -> (Vec<u8>, u32) {

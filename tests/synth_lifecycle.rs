@@ -1,7 +1,7 @@
 //! The synthesizer's life cycle: a stream takes control frames or PCM, `finish` ends it once,
 //! nothing is taken after it until `reset`, and input refused as a whole changes nothing.
 
-use stylegestures::synthesis::DEFAULT_MODEL;
+use stylegestures::flow::synthesis::DEFAULT_MODEL;
 use stylegestures_runtime::{Error, Model, PoseFrame, Synthesizer};
 
 /// Standardised poses from pushing `frames` control frames of `value`, then finishing.

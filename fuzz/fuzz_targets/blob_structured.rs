@@ -5,8 +5,8 @@
 
 use libfuzzer_sys::arbitrary::{Result, Unstructured};
 use libfuzzer_sys::fuzz_target;
-use stylegestures::export::{build_blob, BlobMeta, Quant};
-use stylegestures::flow_params::{FlowParams, RnnParams, StepParams};
+use stylegestures::flow::export::{build_blob, BlobMeta, Quant};
+use stylegestures::flow::params::{FlowParams, RnnParams, StepParams};
 use stylegestures_runtime::{Model, PoseFrame, Synthesizer};
 use stylegestures_weights::{CellType, CouplingScale, PadMode, Prior};
 

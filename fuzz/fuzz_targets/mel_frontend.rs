@@ -3,7 +3,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use stylegestures::features::stylegestures_mel_config;
+use stylegestures::audio::features::stylegestures_mel_config;
 use stylegestures_runtime::frontend::MelFrontend;
 use stylegestures_weights::PadMode;
 

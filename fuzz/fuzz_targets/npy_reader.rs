@@ -4,7 +4,7 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    if let Ok(a) = stylegestures::npyio::parse_npy(data) {
+    if let Ok(a) = stylegestures::io::npy::parse_npy(data) {
         let n = a.shape.iter().try_fold(1usize, |n, &d| n.checked_mul(d));
         assert_eq!(n, Some(a.data.len()), "shape {:?}", a.shape);
     }

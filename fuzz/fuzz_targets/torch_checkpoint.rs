@@ -3,9 +3,9 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use stylegestures::export::{build_blob, BlobMeta, Quant};
+use stylegestures::flow::export::{build_blob, BlobMeta, Quant};
 use stylegestures::import::torch::load_state_dict_from_bytes;
-use stylegestures::torch_flow::{flow_from_state_dict, TorchLayout};
+use stylegestures::import::state_dict::{flow_from_state_dict, TorchLayout};
 use stylegestures_weights::{CellType, PadMode, Prior};
 
 fuzz_target!(|data: &[u8]| {

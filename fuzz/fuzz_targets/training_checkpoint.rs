@@ -6,7 +6,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use stylegestures::export::{build_blob, BlobMeta, Quant};
+use stylegestures::flow::export::{build_blob, BlobMeta, Quant};
 use stylegestures_train::train::checkpoint::Checkpoint;
 use stylegestures_weights::PadMode;
 

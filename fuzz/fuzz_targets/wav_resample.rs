@@ -4,7 +4,7 @@
 
 use libfuzzer_sys::fuzz_target;
 use stylegestures::audio::{log_mel, parse_wav, resample, Audio};
-use stylegestures::features::stylegestures_mel_config;
+use stylegestures::audio::features::stylegestures_mel_config;
 use stylegestures_weights::PadMode;
 
 fuzz_target!(|data: &[u8]| {

@@ -4,9 +4,9 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use stylegestures::export::Quant;
-use stylegestures::import_model::{import_torch, ImportOptions, SkeletonChoice};
-use stylegestures::npyio::{read_npz, Array};
+use stylegestures::flow::export::Quant;
+use stylegestures::import::to_blob::{import_torch, ImportOptions, SkeletonChoice};
+use stylegestures::io::npy::{read_npz, Array};
 use stylegestures_weights::PadMode;
 
 /// The workspace root (the training crate's tests run from `train/`).

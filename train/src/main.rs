@@ -5,8 +5,9 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
-use stylegestures::export::Quant;
-use stylegestures::{fsutil, out};
+use stylegestures::flow::export::Quant;
+use stylegestures::io::files as fsutil;
+use stylegestures::out;
 use stylegestures_train::{demo, train, training};
 
 #[derive(Parser)]
@@ -206,7 +207,7 @@ fn run(cli: Cli) -> Result<()> {
             );
         }
         Command::Nll { model, x, cond } => {
-            let input = stylegestures::likelihood::NllInputs::read(&x, &cond)?;
+            let input = stylegestures::flow::likelihood::NllInputs::read(&x, &cond)?;
             let nll = nll_of(&model, &input)?;
             out!("{}", serde_json::json!({ "nll": nll }));
         }
@@ -221,9 +222,9 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 /// nll from a run folder / checkpoint (burn), or from a blob (the host's f64 oracle).
-fn nll_of(model: &Path, input: &stylegestures::likelihood::NllInputs) -> Result<Vec<f64>> {
+fn nll_of(model: &Path, input: &stylegestures::flow::likelihood::NllInputs) -> Result<Vec<f64>> {
     let (x, cond, b, t) = (&input.x, &input.cond, input.batch, input.frames);
-    if stylegestures::handoff::is_training_run(model) {
+    if stylegestures::cli::handoff::is_training_run(model) {
         let (params, _) = train::load_run_params(model)?;
         // The training model asserts its shapes: check them here, with an error.
         let (d, c) = (params.pose_dim, params.cond_dim());
@@ -236,9 +237,9 @@ fn nll_of(model: &Path, input: &stylegestures::likelihood::NllInputs) -> Result<
         );
         return Ok(train::nll_of_params(&params, x, cond, b, t));
     }
-    let bytes = stylegestures::synthesis::load_model_bytes(Some(model))?;
-    let m = stylegestures::synthesis::model(&bytes)?;
-    stylegestures::likelihood::nll(&m, x, cond, b, t)
+    let bytes = stylegestures::flow::synthesis::load_model_bytes(Some(model))?;
+    let m = stylegestures::flow::synthesis::model(&bytes)?;
+    stylegestures::flow::likelihood::nll(&m, x, cond, b, t)
         .with_context(|| format!("{}", model.display()))
 }
 
@@ -273,7 +274,7 @@ fn bench_train(config: Option<&Path>, steps: usize, json: bool) -> Result<()> {
 }
 
 fn main() {
-    stylegestures::fsutil::report_file_size_limit();
+    stylegestures::io::files::report_file_size_limit();
     if let Err(e) = run(Cli::parse()) {
         eprintln!("error: {e:#}");
         std::process::exit(1);

@@ -6,8 +6,8 @@ use crate::train::{self, BatchSource, TrainBatch, TrainConfig, TrainSummary};
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use stylegestures::export::{build_blob, BlobMeta, Quant, SkeletonMeta};
-use stylegestures::flow_params::FlowParams;
+use stylegestures::flow::export::{build_blob, BlobMeta, Quant, SkeletonMeta};
+use stylegestures::flow::params::FlowParams;
 use stylegestures_runtime::rng::Pcg32;
 
 /// The dataset as the training loop sees it. With `zero_control` the speech features are
@@ -260,7 +260,7 @@ pub fn run_training(
             );
         }
     }
-    stylegestures::fsutil::write_atomic(
+    stylegestures::io::files::write_atomic(
         &RunData::path(run_dir),
         serde_json::to_string_pretty(&run_data)?.as_bytes(),
     )?;
@@ -276,11 +276,11 @@ pub fn run_training(
             return Ok(());
         };
         let blob = build_blob(params, &run_data.blob_meta(params)?, Quant::F32)?;
-        let model = stylegestures::synthesis::model(&blob)?;
-        let poses = stylegestures::synthesis::synth_audio(&model, audio, 0, 1.0)?;
-        let text = stylegestures::bvh_out::poses_to_bvh(&model, &poses)?;
+        let model = stylegestures::flow::synthesis::model(&blob)?;
+        let poses = stylegestures::flow::synthesis::synth_audio(&model, audio, 0, 1.0)?;
+        let text = stylegestures::motion::from_poses::poses_to_bvh(&model, &poses)?;
         std::fs::create_dir_all(&samples_dir)?;
-        stylegestures::fsutil::write_atomic(
+        stylegestures::io::files::write_atomic(
             &samples_dir.join(format!("step_{step:07}.bvh")),
             text.as_bytes(),
         )

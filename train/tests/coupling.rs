@@ -14,8 +14,8 @@
 
 use std::path::Path;
 use stylegestures::audio::Audio;
-use stylegestures::bvh::Bvh;
-use stylegestures::export::Quant;
+use stylegestures::flow::export::Quant;
+use stylegestures::motion::bvh::Bvh;
 use stylegestures_runtime::rng::Pcg32;
 use stylegestures_train::demo::analysis::frame_loudness_db;
 use stylegestures_train::demo::{make_demo_data, DemoOptions};
@@ -69,7 +69,7 @@ fn correlation(a: &[f64], b: &[f64]) -> f64 {
 fn z_rotation(bvh: &Bvh, joint: &str) -> Vec<f64> {
     let j = bvh.joint_index(joint).expect(joint);
     let col = bvh.joints[j]
-        .channel_index(stylegestures::bvh::Channel::Zrotation)
+        .channel_index(stylegestures::motion::bvh::Channel::Zrotation)
         .expect("Zrotation");
     (0..bvh.frames()).map(|f| bvh.frame(f)[col]).collect()
 }
@@ -94,7 +94,7 @@ fn make_oracle_motion(dir: &Path) {
             .collect();
         let arm = bvh.joint_index("RightArm").unwrap();
         let arm_z = bvh.joints[arm]
-            .channel_index(stylegestures::bvh::Channel::Zrotation)
+            .channel_index(stylegestures::motion::bvh::Channel::Zrotation)
             .unwrap();
         for (f, e) in env.iter().enumerate() {
             let row = bvh.frame_mut(f);
@@ -162,10 +162,11 @@ fn trainer_learns_a_strong_audio_coupling() {
     let env60 = envelope(&audio, truth.frames());
     let truth_corr = correlation(&z_rotation(&truth, "RightArm"), &env60);
     let blob = export_run(&speech_run, Quant::F32, 1.0).unwrap();
-    let model = stylegestures::synthesis::model(&blob).unwrap();
+    let model = stylegestures::flow::synthesis::model(&blob).unwrap();
     for (seed, temperature) in [(0, 1.0), (1, 1.0), (0, 0.0)] {
-        let poses = stylegestures::synthesis::synth_wav(&model, &wav, seed, temperature).unwrap();
-        let text = stylegestures::bvh_out::poses_to_bvh(&model, &poses).unwrap();
+        let poses =
+            stylegestures::flow::synthesis::synth_wav(&model, &wav, seed, temperature).unwrap();
+        let text = stylegestures::motion::from_poses::poses_to_bvh(&model, &poses).unwrap();
         let out = Bvh::parse(&text).unwrap();
         // Output frame i is at i / fps of the model; compare with the envelope there.
         let step = MOTION_FPS / out.fps();

@@ -3,8 +3,8 @@
 
 use std::path::{Path, PathBuf};
 use stylegestures::audio::{read_wav, write_wav_i16, Audio};
-use stylegestures::bvh::Bvh;
-use stylegestures::pose::{self, PoseLayout, GENEA_JOINTS};
+use stylegestures::motion::bvh::Bvh;
+use stylegestures::motion::pose::{self, PoseLayout, GENEA_JOINTS};
 use stylegestures_runtime::rng::Pcg32;
 use stylegestures_train::dataset::{Dataset, DatasetConfig, Sequence};
 

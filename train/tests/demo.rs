@@ -2,9 +2,9 @@
 
 use std::path::Path;
 use std::time::Instant;
-use stylegestures::bvh::Bvh;
-use stylegestures::import_model::GENEA_SKELETON_BVH;
-use stylegestures::pose::GENEA_JOINTS;
+use stylegestures::import::to_blob::GENEA_SKELETON_BVH;
+use stylegestures::motion::bvh::Bvh;
+use stylegestures::motion::pose::GENEA_JOINTS;
 use stylegestures_train::demo::{make_demo_data, DemoOptions, DemoReport};
 
 fn espeak_present() -> bool {

@@ -3,10 +3,10 @@
 
 use std::path::PathBuf;
 
-use stylegestures::flow_params::FlowParams;
+use stylegestures::flow::params::FlowParams;
 use stylegestures::import::load_state_dict;
-use stylegestures::npyio::read_npz;
-use stylegestures::torch_flow::{flow_from_state_dict, TorchLayout};
+use stylegestures::import::state_dict::{flow_from_state_dict, TorchLayout};
+use stylegestures::io::npy::read_npz;
 use stylegestures_train::train::{model::TrainFlow, nll_of_params, run::device};
 use stylegestures_weights::{CellType, Prior};
 
@@ -96,16 +96,17 @@ fn exp_coupling_scale_agrees_with_the_blob_oracle() {
     let (x, cond) = (&fx["x"], &fx["cond"]);
     let (b, t) = (x.shape[0], x.shape[2]);
     let ours = nll_of_params(&p, &x.data, &cond.data, b, t);
-    let meta = stylegestures::export::BlobMeta::stylegestures_default(
+    let meta = stylegestures::flow::export::BlobMeta::stylegestures_default(
         16000,
         stylegestures_weights::PadMode::Reflect,
         45,
         27,
     );
     let blob =
-        stylegestures::export::build_blob(&p, &meta, stylegestures::export::Quant::F32).unwrap();
-    let m = stylegestures::synthesis::model(&blob).unwrap();
-    let oracle = stylegestures::likelihood::nll(&m, &x.data, &cond.data, b, t).unwrap();
+        stylegestures::flow::export::build_blob(&p, &meta, stylegestures::flow::export::Quant::F32)
+            .unwrap();
+    let m = stylegestures::flow::synthesis::model(&blob).unwrap();
+    let oracle = stylegestures::flow::likelihood::nll(&m, &x.data, &cond.data, b, t).unwrap();
     let sigmoid = nll_of_params(
         &fixture_params("small_lstm", CellType::Lstm, Prior::Normal),
         &x.data,

@@ -1,13 +1,13 @@
 //! Autodiff gradients of the training loss against central finite differences of the
-//! independent f64 likelihood (`stylegestures::likelihood::nll` on the exported f32 blob), on
+//! independent f64 likelihood (`stylegestures::flow::likelihood::nll` on the exported f32 blob), on
 //! a tiny flow with non-trivial parameters. Burn's loss itself is compared with the same
 //! oracle, so neither can agree with the other for a shared wrong reason.
 
 use burn::module::{Module, ModuleMapper, Param};
 use burn::optim::GradientsParams;
 use burn::tensor::Tensor;
-use stylegestures::export::{build_blob, BlobMeta, Quant};
-use stylegestures::flow_params::FlowParams;
+use stylegestures::flow::export::{build_blob, BlobMeta, Quant};
+use stylegestures::flow::params::FlowParams;
 use stylegestures_runtime::rng::Pcg32;
 use stylegestures_train::train::{
     init::init_params, model::read, model::TrainFlow, run::device, Cell, PriorKind, TrainConfig,
@@ -77,8 +77,8 @@ fn check(cell: Cell, prior: PriorKind) {
     meta.n_mels = ctrl as u16;
     let loss_of = |p: &FlowParams| -> f64 {
         let blob = build_blob(p, &meta, Quant::F32).expect("export");
-        let model = stylegestures::synthesis::model(&blob).expect("blob loads");
-        let n = stylegestures::likelihood::nll(&model, &x, &cond, b, t).expect("oracle nll");
+        let model = stylegestures::flow::synthesis::model(&blob).expect("blob loads");
+        let n = stylegestures::flow::likelihood::nll(&model, &x, &cond, b, t).expect("oracle nll");
         n.iter().sum::<f64>() / n.len() as f64
     };
 

@@ -5,10 +5,10 @@
 #[path = "../../tests/common/mod.rs"]
 mod common;
 use common::*;
-use stylegestures::export::{build_blob, BlobMeta, Quant};
+use stylegestures::flow::export::{build_blob, BlobMeta, Quant};
+use stylegestures::flow::synthesis::{model, synth_control};
 use stylegestures::import::load_state_dict;
-use stylegestures::synthesis::{model, synth_control};
-use stylegestures::torch_flow::{flow_from_state_dict, TorchLayout};
+use stylegestures::import::state_dict::{flow_from_state_dict, TorchLayout};
 use stylegestures_train::train::{model::TrainFlow, run::device};
 use stylegestures_weights::{CellType, PadMode, Prior};
 

@@ -5,7 +5,7 @@
 mod common;
 use common::{exe, run_ok};
 use std::path::Path;
-use stylegestures::npyio::write_npy;
+use stylegestures::io::npy::write_npy;
 
 /// A tiny model; lr 0.02 (20x the default) so that six steps move the couplings' output
 /// layers far enough from zero for the pose masks to change the likelihood measurably.
@@ -77,15 +77,15 @@ fn demo_data_train_export_synth() {
         "/../examples/speech.wav"
     ));
     let bytes = std::fs::read(&blob).unwrap();
-    let model = stylegestures::synthesis::model(&bytes).unwrap();
+    let model = stylegestures::flow::synthesis::model(&bytes).unwrap();
     assert_eq!(
         model.default_temperature(),
         0.6,
         "export records --temperature"
     );
-    let poses = stylegestures::synthesis::synth_wav(&model, wav, 0, 1.0).unwrap();
-    let text = stylegestures::bvh_out::poses_to_bvh(&model, &poses).unwrap();
-    let bvh = stylegestures::bvh::Bvh::parse(&text).unwrap();
+    let poses = stylegestures::flow::synthesis::synth_wav(&model, wav, 0, 1.0).unwrap();
+    let text = stylegestures::motion::from_poses::poses_to_bvh(&model, &poses).unwrap();
+    let bvh = stylegestures::motion::bvh::Bvh::parse(&text).unwrap();
     assert_eq!(bvh.frames(), 81);
 
     // A failed export leaves an existing file untouched.

@@ -5,8 +5,8 @@ use anyhow::{anyhow, bail, Context, Result};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use stylegestures::audio::{log_mel, read_wav};
-use stylegestures::bvh::Bvh;
-use stylegestures::pose::{self, PoseLayout};
+use stylegestures::motion::bvh::Bvh;
+use stylegestures::motion::pose::{self, PoseLayout};
 use stylegestures_runtime::frontend::MelConfig;
 
 /// Files of `dir` whose extension is `ext` (case-insensitive), by stem. Entries whose names
@@ -44,7 +44,7 @@ fn list_files(
 fn heldout_names(dir: &Path, cfg: &DatasetConfig, names: &[String]) -> Result<BTreeSet<String>> {
     let file = dir.join("heldout.txt");
     let (list, origin): (Vec<String>, String) = if file.is_file() {
-        let list = stylegestures::fsutil::read_name_list(&file)?;
+        let list = stylegestures::io::files::read_name_list(&file)?;
         (list, file.display().to_string())
     } else if let Some(list) = &cfg.heldout {
         (list.clone(), "the configured held-out list".to_string())

@@ -7,11 +7,11 @@
 //!   [`Dataset::load`]);
 //! * motion decimated to [`DatasetConfig::fps`] (every k-th frame), hip-centric (root position
 //!   and rotation zero), optionally mirrored copies of the training files
-//!   ([`stylegestures::pose::mirror`]; the copy shares the audio), pose features = unrolled exponential
+//!   ([`stylegestures::motion::pose::mirror`]; the copy shares the audio), pose features = unrolled exponential
 //!   maps of the selected joints in the reference order
-//!   ([`stylegestures::pose::PoseLayout::reference_order`]);
+//!   ([`stylegestures::motion::pose::PoseLayout::reference_order`]);
 //! * control = 27 log-mel bands at the same frame rate ([`stylegestures::audio::log_mel`] with
-//!   [`stylegestures::features::stylegestures_mel_config`]), frame 0 of both streams at time 0, both
+//!   [`stylegestures::audio::features::stylegestures_mel_config`]), frame 0 of both streams at time 0, both
 //!   truncated to the shorter;
 //! * per-feature standardisation fitted on the training sequences only (mirrored copies
 //!   included), applied to training and validation sequences;
@@ -36,8 +36,8 @@ mod load;
 
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
+use stylegestures::audio::features::stylegestures_mel_config;
 use stylegestures::audio::{log_mel, Audio};
-use stylegestures::features::stylegestures_mel_config;
 use stylegestures_runtime::frontend::MelConfig;
 use stylegestures_runtime::rng::Pcg32;
 use stylegestures_weights::PadMode;
@@ -49,7 +49,7 @@ pub const STD_FLOOR: f64 = 1e-8;
 /// values (audio resampled to 16 kHz).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DatasetConfig {
-    /// Joints whose rotations are the pose features (default [`stylegestures::pose::GENEA_JOINTS`]);
+    /// Joints whose rotations are the pose features (default [`stylegestures::motion::pose::GENEA_JOINTS`]);
     /// the feature order is the reference order (reverse hierarchy order), not this order.
     pub joints: Vec<String>,
     /// Use the listed joints that the skeleton has instead of requiring all of them.
@@ -86,7 +86,7 @@ pub struct DatasetConfig {
 impl Default for DatasetConfig {
     fn default() -> Self {
         DatasetConfig {
-            joints: stylegestures::pose::GENEA_JOINTS
+            joints: stylegestures::motion::pose::GENEA_JOINTS
                 .iter()
                 .map(|s| s.to_string())
                 .collect(),

@@ -43,8 +43,8 @@ use super::speech::{index, uniform};
 use anyhow::{anyhow, Result};
 use glam::DQuat;
 use std::f64::consts::PI;
-use stylegestures::bvh::Bvh;
-use stylegestures::rotation::{axis_quat, quat_to_euler, Axis};
+use stylegestures::motion::bvh::Bvh;
+use stylegestures::motion::rotation::{axis_quat, quat_to_euler, Axis};
 use stylegestures_runtime::rng::Pcg32;
 
 /// Which hand(s) gesture in a phrase.

@@ -40,7 +40,7 @@ use stylegestures_runtime::rng::Pcg32;
 use gesture::{AudioTrack, PhraseGesture};
 use mix::NoiseFloor;
 use speech::PhraseSpec;
-use stylegestures::bvh::Bvh;
+use stylegestures::motion::bvh::Bvh;
 
 /// Motion frame rate (as the GENEA data).
 pub const FPS: f64 = 60.0;
@@ -307,9 +307,9 @@ fn make_file(ctx: &Ctx, i: usize) -> FileResult {
 
     // 4. Files.
     let wav_path = ctx.audio_dir.join(format!("{name}.wav"));
-    stylegestures::fsutil::write_atomic(&wav_path, &encode_wav(&signal, sr)?)?;
+    stylegestures::io::files::write_atomic(&wav_path, &encode_wav(&signal, sr)?)?;
     let bvh_path = ctx.bvh_dir.join(format!("{name}.bvh"));
-    stylegestures::fsutil::write_atomic(&bvh_path, bvh.to_bvh_string().as_bytes())?;
+    stylegestures::io::files::write_atomic(&bvh_path, bvh.to_bvh_string().as_bytes())?;
 
     let phrases = placed
         .iter()
@@ -407,7 +407,7 @@ fn make_in(
     audio_dir: PathBuf,
     bvh_dir: PathBuf,
 ) -> Result<DemoReport> {
-    let skel = Bvh::parse(stylegestures::import_model::GENEA_SKELETON_BVH)
+    let skel = Bvh::parse(stylegestures::import::to_blob::GENEA_SKELETON_BVH)
         .context("bundled GENEA skeleton")?;
 
     // Speech engine.
@@ -514,7 +514,7 @@ fn make_in(
     let heldout: Vec<String> = (ctx.heldout_from..opts.files).map(file_name).collect();
     let mut held_txt = heldout.join("\n");
     held_txt.push('\n');
-    stylegestures::fsutil::write_atomic(&dir.join("heldout.txt"), held_txt.as_bytes())?;
+    stylegestures::io::files::write_atomic(&dir.join("heldout.txt"), held_txt.as_bytes())?;
 
     let espeak_version = if use_espeak { version } else { None };
     let manifest = ManifestJson {
@@ -544,7 +544,7 @@ fn make_in(
         entries,
     };
     let json = serde_json::to_string_pretty(&manifest)?;
-    stylegestures::fsutil::write_atomic(&dir.join("manifest.json"), json.as_bytes())?;
+    stylegestures::io::files::write_atomic(&dir.join("manifest.json"), json.as_bytes())?;
     let readme = readme_text(
         opts,
         use_espeak,
@@ -553,7 +553,7 @@ fn make_in(
         &heldout,
         ctx.voices.len(),
     );
-    stylegestures::fsutil::write_atomic(&dir.join("README.md"), readme.as_bytes())?;
+    stylegestures::io::files::write_atomic(&dir.join("README.md"), readme.as_bytes())?;
 
     Ok(DemoReport {
         files: opts.files,

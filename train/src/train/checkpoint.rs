@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use stylegestures_weights::{CellType, Prior};
 
 use super::config::TrainConfig;
-use stylegestures::flow_params::{FlowParams, RnnParams, StepParams};
+use stylegestures::flow::params::{FlowParams, RnnParams, StepParams};
 
 const MAGIC: &[u8; 8] = b"SGTRAIN2";
 /// File name of the latest checkpoint inside a run folder.
@@ -265,7 +265,7 @@ impl Checkpoint {
     }
 
     pub fn save(&self, path: &Path) -> Result<()> {
-        stylegestures::fsutil::write_atomic(path, &self.to_bytes()?)
+        stylegestures::io::files::write_atomic(path, &self.to_bytes()?)
     }
 
     pub fn load(path: &Path) -> Result<Checkpoint> {
@@ -312,13 +312,13 @@ pub fn numbered_checkpoints(run_dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
 /// the latest first, so a kill at any moment leaves a complete latest checkpoint.
 pub fn save_to_run(ck: &Checkpoint, run_dir: &Path, keep: u32) -> Result<()> {
     let bytes = ck.to_bytes()?;
-    stylegestures::fsutil::write_atomic(&run_dir.join(CHECKPOINT_FILE), &bytes)?;
+    stylegestures::io::files::write_atomic(&run_dir.join(CHECKPOINT_FILE), &bytes)?;
     if keep == 0 {
         return Ok(());
     }
     let dir = run_dir.join(NUMBERED_DIR);
     std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
-    stylegestures::fsutil::write_atomic(&dir.join(numbered_name(ck.step)), &bytes)?;
+    stylegestures::io::files::write_atomic(&dir.join(numbered_name(ck.step)), &bytes)?;
     let numbered = numbered_checkpoints(run_dir)?;
     let kept_from = numbered
         .iter()

@@ -12,8 +12,8 @@
 use stylegestures_runtime::rng::Pcg32;
 
 use super::config::TrainConfig;
-use stylegestures::flow_params::{FlowParams, RnnParams, StepParams};
-use stylegestures::linalg::{lu_pivot, qr_q};
+use stylegestures::flow::linalg::{lu_pivot, qr_q};
+use stylegestures::flow::params::{FlowParams, RnnParams, StepParams};
 
 pub fn init_params(
     cfg: &TrainConfig,

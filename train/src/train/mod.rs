@@ -1,8 +1,8 @@
 //! Training of the MoGlow flow with burn (CPU `flex` backend).
 //!
 //! * [`model`]: the flow as burn modules ([`TrainFlow`]), conversions to and from
-//!   [`FlowParams`](stylegestures::flow_params::FlowParams).
-//! * [`init`]: random initial parameters (with the QR / LU of `stylegestures::linalg`).
+//!   [`FlowParams`](stylegestures::flow::params::FlowParams).
+//! * [`init`]: random initial parameters (with the QR / LU of `stylegestures::flow::linalg`).
 //! * [`optim`]: Adam, the Noam schedule, gradient clipping.
 //! * [`config`]: [`TrainConfig`] (TOML or the StyleGestures hparams JSON).
 //! * [`data`]: [`BatchSource`], the loop's data interface.

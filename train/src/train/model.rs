@@ -20,7 +20,7 @@ use burn::tensor::activation::sigmoid;
 use burn::tensor::{Device, Tensor, TensorData};
 use stylegestures_weights::{CellType, CouplingScale, Prior};
 
-use stylegestures::flow_params::{FlowParams, RnnParams, StepParams};
+use stylegestures::flow::params::{FlowParams, RnnParams, StepParams};
 
 /// First [`ParamId`] of a flow's parameters.
 pub const ID_BASE: u64 = 0x5347_0000_0000;

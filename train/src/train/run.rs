@@ -22,7 +22,7 @@ use super::data::{
 use super::init::init_params;
 use super::model::{read, TrainFlow};
 use super::optim::{adam, clip_gradients, noam_lr};
-use stylegestures::flow_params::FlowParams;
+use stylegestures::flow::params::FlowParams;
 
 /// File name of the JSON-lines log inside a run folder.
 pub const LOG_FILE: &str = "log.jsonl";
@@ -136,7 +136,7 @@ impl Log {
             }
             _ => String::new(),
         };
-        stylegestures::fsutil::write_atomic(&path, kept.as_bytes())?;
+        stylegestures::io::files::write_atomic(&path, kept.as_bytes())?;
         let file = std::fs::OpenOptions::new()
             .append(true)
             .open(&path)
@@ -175,7 +175,7 @@ pub fn train(
         .with_context(|| format!("{}: cannot create the run folder", run_dir.display()))?;
     // A run killed while writing leaves its temporary files; they are never read.
     for dir in [run_dir.to_path_buf(), run_dir.join(NUMBERED_DIR)] {
-        stylegestures::fsutil::remove_stale_temporaries(&dir)?;
+        stylegestures::io::files::remove_stale_temporaries(&dir)?;
     }
     let ckpt_path = checkpoint_path(run_dir);
     let have_ckpt = ckpt_path.exists();

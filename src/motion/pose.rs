@@ -5,8 +5,8 @@
 //! **reverse** order of their appearance in the BVH hierarchy, each as the (x, y, z) of its local
 //! rotation as a rotation vector (exponential map, radians), unrolled over time.
 
-use crate::bvh::{base_name, Bvh, Channel};
-use crate::rotation::{
+use crate::motion::bvh::{base_name, Bvh, Channel};
+use crate::motion::rotation::{
     euler_to_quat, expmap_to_quat, mirror_quat, quat_to_euler, quat_to_expmap, unroll_expmaps, Axis,
 };
 use anyhow::{anyhow, bail, Result};

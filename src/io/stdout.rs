@@ -18,6 +18,6 @@ pub fn print_line(args: std::fmt::Arguments<'_>) {
 #[macro_export]
 macro_rules! out {
     ($($arg:tt)*) => {
-        $crate::stdout::print_line(format_args!($($arg)*))
+        $crate::io::stdout::print_line(format_args!($($arg)*))
     };
 }

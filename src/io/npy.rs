@@ -144,5 +144,5 @@ pub fn npy_bytes(shape: &[usize], data: &[f32]) -> Result<Vec<u8>> {
 
 /// Writes an f32 array atomically.
 pub fn write_npy(path: &Path, shape: &[usize], data: &[f32]) -> Result<()> {
-    crate::fsutil::write_atomic(path, &npy_bytes(shape, data)?)
+    crate::io::files::write_atomic(path, &npy_bytes(shape, data)?)
 }

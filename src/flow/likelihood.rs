@@ -193,7 +193,7 @@ pub fn forward(
                 matvec(&st.out_w, top, &mut hbuf);
                 for c in 0..s.z2 {
                     let shift = hbuf[2 * c] + st.out_b[2 * c];
-                    let scale = crate::flow_params::coupling_scale(
+                    let scale = crate::flow::params::coupling_scale(
                         coupling,
                         hbuf[2 * c + 1] + st.out_b[2 * c + 1],
                     );
@@ -220,8 +220,8 @@ pub struct NllInputs {
 impl NllInputs {
     /// Reads both files and checks that they agree on B and T.
     pub fn read(x: &std::path::Path, cond: &std::path::Path) -> Result<NllInputs> {
-        let xa = crate::npyio::read_npy(x)?;
-        let ca = crate::npyio::read_npy(cond)?;
+        let xa = crate::io::npy::read_npy(x)?;
+        let ca = crate::io::npy::read_npy(cond)?;
         let (batch, frames) = match (xa.shape.as_slice(), ca.shape.as_slice()) {
             ([b, _, t], [b2, _, t2]) if b == b2 && t == t2 => (*b, *t),
             _ => bail!(

@@ -1,6 +1,6 @@
 //! Maps an original StyleGestures state dict (`flow.layers.{k}.*`) onto [`FlowParams`].
 
-use crate::flow_params::{FlowParams, RnnParams, StepParams};
+use crate::flow::params::{FlowParams, RnnParams, StepParams};
 use anyhow::{bail, Context, Result};
 use stylegestures_weights::{CellType, Prior};
 

@@ -6,8 +6,8 @@
 pub mod canvas;
 pub mod encode;
 
-use crate::bvh::Bvh;
-use crate::motion_stats::world_transforms;
+use crate::motion::bvh::Bvh;
+use crate::motion::stats::world_transforms;
 use canvas::{Canvas, Rgb};
 use glam::DVec3;
 

@@ -3,7 +3,7 @@
 //! their initialisation in training (the QR decomposition of a random matrix by Householder
 //! reflections, and the LU decomposition with partial pivoting of its orthogonal factor).
 
-use crate::flow_params::StepParams;
+use crate::flow::params::StepParams;
 
 /// `W = P L U` with `L = l (strict lower) + I`, `U = u (strict upper) + diag(sign exp(log_s))`.
 pub fn lu_weight(step: &StepParams) -> Vec<f64> {
@@ -112,7 +112,7 @@ pub fn qr_q(a: &[f64], n: usize) -> Vec<f64> {
 }
 
 /// `a = P L U` with partial pivoting: returns `(perm, l, u)` where row `i` of `P` has its 1 in
-/// column `perm[i]` (the convention of [`stylegestures::flow_params::StepParams::perm`]), `l` is unit
+/// column `perm[i]` (the convention of [`StepParams::perm`]), `l` is unit
 /// lower triangular and `u` upper triangular (both full `n x n`).
 pub fn lu_pivot(a: &[f64], n: usize) -> (Vec<usize>, Vec<f64>, Vec<f64>) {
     assert_eq!(a.len(), n * n);

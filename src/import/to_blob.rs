@@ -1,17 +1,17 @@
 //! `import-torch`: an original StyleGestures checkpoint plus its hparams (and optionally
 //! scalers and a skeleton) into a weight blob.
 
-use crate::bvh::Bvh;
-use crate::export::{build_blob, BlobMeta, Quant, SkeletonMeta};
+use crate::flow::export::{build_blob, BlobMeta, Quant, SkeletonMeta};
+use crate::import::state_dict::{flow_from_state_dict, TorchLayout};
 use crate::import::{load_state_dict, Distribution, Hparams, NetworkModel};
-use crate::pose::{constant_frame, PoseLayout, GENEA_JOINTS};
-use crate::torch_flow::{flow_from_state_dict, TorchLayout};
+use crate::motion::bvh::Bvh;
+use crate::motion::pose::{constant_frame, PoseLayout, GENEA_JOINTS};
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use stylegestures_weights::{CellType, PadMode, Prior};
 
 /// The GENEA-style upper-body skeleton bundled with the project (all 15 joints).
-pub static GENEA_SKELETON_BVH: &str = include_str!("../assets/genea_upper_body.bvh");
+pub static GENEA_SKELETON_BVH: &str = include_str!("../../assets/genea_upper_body.bvh");
 
 /// Where the blob's skeleton comes from.
 #[derive(Debug, Clone)]
@@ -41,7 +41,7 @@ fn read_scalers(path: &Path, meta: &mut BlobMeta) -> Result<()> {
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("npz"));
     let mut get: ArrayGetter<'_> = if is_npz {
-        let arrays = crate::npyio::read_npz(path)?;
+        let arrays = crate::io::npy::read_npz(path)?;
         Box::new(move |k: &str| {
             arrays
                 .get(k)

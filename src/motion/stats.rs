@@ -1,7 +1,7 @@
 //! Numerical motion statistics of the kind the GENEA evaluations use, on joint positions from
 //! forward kinematics: mean jerk, and speed histograms compared by the Hellinger distance.
 
-use crate::bvh::Bvh;
+use crate::motion::bvh::Bvh;
 use glam::{DQuat, DVec3};
 
 /// World position of every joint in every frame (`[frame][joint]`, the BVH's units).
@@ -38,7 +38,7 @@ pub fn world_transforms(bvh: &Bvh, f: usize) -> Vec<(DVec3, DQuat)> {
                     local[axis] + v
                 };
             } else {
-                rot *= crate::rotation::axis_quat(ch.axis(), v);
+                rot *= crate::motion::rotation::axis_quat(ch.axis(), v);
             }
         }
         world.push(match joint.parent.filter(|&p| p < j) {
@@ -66,7 +66,7 @@ pub fn root_relative(positions: &[Vec<DVec3>]) -> Vec<Vec<DVec3>> {
 /// Mean over frames and joints of the length of the third difference of the positions, times
 /// fps^3 (units per s^3); 0 for fewer than 4 frames.
 pub fn mean_jerk(positions: &[Vec<DVec3>], fps: f64) -> f64 {
-    crate::genea::mean_difference(positions, 3, fps)
+    crate::motion::genea::mean_difference(positions, 3, fps)
 }
 
 /// Normalised histogram of joint speeds (length of the first difference times fps) over all

@@ -1,6 +1,8 @@
 //! WAV input, band-limited resampling and the host-side log-mel features (built on the
 //! runtime's streaming front end, so host and device compute the same numbers).
 
+pub mod features;
+
 use anyhow::{anyhow, bail, Context, Result};
 use std::path::Path;
 use stylegestures_runtime::frontend::{MelConfig, MelFrontend, MAX_SAMPLE};

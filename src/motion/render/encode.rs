@@ -3,7 +3,7 @@
 //! and renamed, so a failure leaves no half-written output.
 
 use super::{RenderOptions, Renderer};
-use crate::bvh::Bvh;
+use crate::motion::bvh::Bvh;
 use anyhow::{bail, Context, Result};
 use std::io::Write;
 use std::path::Path;
@@ -79,7 +79,7 @@ pub fn render_file(
     match format {
         Format::Gif => {
             let bytes = gif_bytes(&mut renderer, bvh.fps(), on_frame)?;
-            crate::fsutil::write_atomic(out, &bytes)?;
+            crate::io::files::write_atomic(out, &bytes)?;
         }
         Format::Mp4 => mp4(&mut renderer, bvh.fps(), audio, out, on_frame)?,
     }
@@ -144,7 +144,7 @@ fn mp4(
     out: &Path,
     on_frame: &mut dyn FnMut(usize),
 ) -> Result<()> {
-    let tmp = crate::fsutil::temporary_path(out);
+    let tmp = crate::io::files::temporary_path(out);
     let (w, h) = (renderer.width(), renderer.height());
     let mut cmd = Command::new("ffmpeg");
     cmd.args([

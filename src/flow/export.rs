@@ -1,7 +1,7 @@
 //! Folding and quantising [`FlowParams`] into a weight blob.
 
-use crate::flow_params::FlowParams;
-use crate::linalg;
+use crate::flow::linalg;
+use crate::flow::params::FlowParams;
 use anyhow::{bail, ensure, Result};
 use stylegestures_weights as sw;
 use sw::{Blob, DType, OwnedTensor};
@@ -49,7 +49,7 @@ impl BlobMeta {
         pose_dim: usize,
         control_dim: usize,
     ) -> Self {
-        use crate::features as f;
+        use crate::audio::features as f;
         let power_floor = f::POWER_FLOOR;
         BlobMeta {
             sample_rate,

@@ -1,13 +1,13 @@
 //! Host-side synthesis: WAV or control features in, poses out, through the no_std runtime.
 
 use crate::audio::{read_wav, resample, Audio};
-use crate::npyio::Array;
+use crate::io::npy::Array;
 use anyhow::{bail, Context, Result};
 use std::path::Path;
 use stylegestures_runtime::{Model, PoseFrame, Synthesizer};
 
 /// The bundled default model (see docs/training.md, "The bundled model": which weights it holds).
-pub static DEFAULT_MODEL: &[u8] = include_bytes!("../models/default.sgw");
+pub static DEFAULT_MODEL: &[u8] = include_bytes!("../../models/default.sgw");
 
 /// Reads a model file, or the bundled model when `path` is `None`.
 pub fn load_model_bytes(path: Option<&Path>) -> Result<Vec<u8>> {

@@ -12,7 +12,7 @@
 //!
 //! Ground-truth BVHs at a multiple of 20 fps are decimated to 20 fps first (every k-th frame).
 //!
-//! Beside it, from joint positions ([`crate::motion_stats`]): the mean jerk of the samples and
+//! Beside it, from joint positions ([`crate::motion::stats`]): the mean jerk of the samples and
 //! of the ground truth, the Hellinger distance between their root-relative speed histograms
 //! (1 cm/s bins to 50 cm/s), and beat alignment: the hands' motion beats (local minima of
 //! their speed) scored by a Gaussian (sigma 0.3 s) of the distance to the nearest audio
@@ -22,8 +22,8 @@
 //! that rise.
 
 use crate::audio::{read_wav, Audio};
-use crate::bvh::Bvh;
-use crate::motion_stats::{beat_alignment, hellinger, motion_figures, BEAT_SIGMA_S};
+use crate::motion::bvh::Bvh;
+use crate::motion::stats::{beat_alignment, hellinger, motion_figures, BEAT_SIGMA_S};
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use stylegestures_runtime::Model;
@@ -124,7 +124,7 @@ pub fn speech_pause_ratio(rms: &[f64], arms: &[Vec<f64>]) -> Result<f64> {
 
 /// `bvh` at 20 fps (every k-th frame; it is an error unless its rate is a multiple of 20).
 pub fn at_measure_rate(bvh: &Bvh) -> Result<Bvh> {
-    crate::pose::decimate(bvh, FPS)
+    crate::motion::pose::decimate(bvh, FPS)
 }
 
 /// The figures of one speech file.
@@ -277,8 +277,8 @@ pub fn evaluate_file(
     };
     for &seed in seeds {
         let sample = (|| {
-            let poses = crate::synthesis::synth_audio(model, &audio, seed, temperature)?;
-            let bvh = crate::bvh_out::poses_to_motion(model, &poses)?;
+            let poses = crate::flow::synthesis::synth_audio(model, &audio, seed, temperature)?;
+            let bvh = crate::motion::from_poses::poses_to_motion(model, &poses)?;
             Ok::<_, anyhow::Error>((speech_pause_ratio(&rms, &arm_channels(&bvh))?, bvh))
         })()
         .with_context(|| format!("{}, seed {seed}", wav.display()))?;
@@ -302,7 +302,7 @@ pub fn evaluate_file(
 
 /// The held-out files of a `make-demo-data`-style folder (`heldout.txt`), as (wav, bvh) pairs.
 pub fn heldout_pairs(data_dir: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
-    let names = crate::fsutil::read_name_list(&data_dir.join("heldout.txt"))?;
+    let names = crate::io::files::read_name_list(&data_dir.join("heldout.txt"))?;
     Ok(names
         .iter()
         .map(|name| {

@@ -24,7 +24,7 @@ mod lexer;
 mod parse;
 mod write;
 
-use crate::rotation::{euler_to_quat, Axis};
+use crate::motion::rotation::{euler_to_quat, Axis};
 use glam::DQuat;
 use std::fmt;
 use std::path::Path;
@@ -151,7 +151,7 @@ impl Joint {
             return None;
         }
         let order = [rots[0], rots[1], rots[2]];
-        if crate::rotation::is_valid_order(order) {
+        if crate::motion::rotation::is_valid_order(order) {
             Some(order)
         } else {
             None
@@ -301,7 +301,7 @@ impl Bvh {
     /// Write to a file (atomically: a reader never sees half of it).
     pub fn write_file(&self, path: impl AsRef<Path>) -> anyhow::Result<()> {
         let path = path.as_ref();
-        crate::fsutil::write_atomic(path, self.to_bvh_string().as_bytes())
+        crate::io::files::write_atomic(path, self.to_bvh_string().as_bytes())
     }
 
     /// Number of frames (0 when there are no channels).

@@ -2,7 +2,7 @@
 //! as it is made, each written and flushed at once: JSON lines, or BVH motion lines after the
 //! skeleton.
 
-use crate::bvh_out::MotionWriter;
+use crate::motion::from_poses::MotionWriter;
 use anyhow::{bail, Context, Result};
 use std::io::{Read, Write};
 use stylegestures_runtime::Model;
@@ -51,7 +51,7 @@ pub fn stream(
     }
     let hop = model.mel_config().hop;
     let mut written = 0u64;
-    crate::synthesis::with_synthesizer(model, seed, temperature, |synth| {
+    crate::flow::synthesis::with_synthesizer(model, seed, temperature, |synth| {
         let mut bytes = vec![0u8; 2 * hop];
         let mut have = 0usize;
         let mut pcm: Vec<f32> = Vec::with_capacity(hop);

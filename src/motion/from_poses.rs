@@ -1,8 +1,8 @@
 //! Poses (exponential-map features) to BVH text with the model's skeleton.
 
-use crate::bvh::Bvh;
-use crate::pose::{features_to_bvh, PoseLayout};
-use crate::synthesis::Poses;
+use crate::flow::synthesis::Poses;
+use crate::motion::bvh::Bvh;
+use crate::motion::pose::{features_to_bvh, PoseLayout};
 use anyhow::{bail, Context, Result};
 use stylegestures_runtime::Model;
 

@@ -18,8 +18,8 @@
 //! Both sides are compared at one frame rate: where they differ, the faster is decimated to the
 //! slower (an integer ratio), and the report says so.
 
-use crate::bvh::Bvh;
-use crate::motion_stats::{hellinger, joint_positions, speed_histogram, BEAT_SIGMA_S};
+use crate::motion::bvh::Bvh;
+use crate::motion::stats::{hellinger, joint_positions, speed_histogram, BEAT_SIGMA_S};
 use anyhow::{bail, Context, Result};
 use glam::DVec3;
 use serde::Serialize;
@@ -133,7 +133,7 @@ fn load(path: &Path) -> Result<Bvh> {
 
 fn prepare(path: &Path, bvh: &Bvh, fps: f64, common: &[String]) -> Result<Motion> {
     let bvh = if (bvh.fps() - fps).abs() > 1e-6 * fps {
-        crate::pose::decimate(bvh, fps).with_context(|| format!("{}", path.display()))?
+        crate::motion::pose::decimate(bvh, fps).with_context(|| format!("{}", path.display()))?
     } else {
         bvh.clone()
     };
@@ -431,8 +431,8 @@ pub fn compare(generated: &[PathBuf], reference: &[PathBuf], audio: &[PathBuf]) 
         .iter()
         .map(|a| {
             let audio = crate::audio::read_wav(a)?;
-            Ok(crate::evaluate::audio_onsets_s(
-                &crate::evaluate::frame_rms(&audio),
+            Ok(crate::flow::evaluate::audio_onsets_s(
+                &crate::flow::evaluate::frame_rms(&audio),
             ))
         })
         .collect::<Result<_>>()?;

@@ -83,7 +83,7 @@ fn el(m: &DMat3, r: usize, c: usize) -> f64 {
 /// At gimbal lock (middle angle = ±90) the last angle is set to 0.
 ///
 /// If `order` repeats an axis (not a Tait–Bryan order) this returns `[NaN; 3]`; callers get the
-/// order from [`crate::bvh::Bvh::rotation_order`], which only returns distinct axes.
+/// order from [`crate::motion::bvh::Bvh::rotation_order`], which only returns distinct axes.
 pub fn mat_to_euler(m: &DMat3, order: [Axis; 3]) -> [f64; 3] {
     if !is_valid_order(order) {
         return [f64::NAN; 3];

@@ -1,8 +1,8 @@
 //! Per-frame synthesis latency of a model, one thread, batch 1, after warm-up; and random
 //! models of the project's three reference sizes, so no checkpoint is needed to measure.
 
-use crate::export::{build_blob, BlobMeta, Quant};
-use crate::flow_params::{FlowParams, RnnParams, StepParams};
+use crate::flow::export::{build_blob, BlobMeta, Quant};
+use crate::flow::params::{FlowParams, RnnParams, StepParams};
 use anyhow::{anyhow, Result};
 use serde_json::json;
 use std::time::Instant;
@@ -137,7 +137,7 @@ impl BenchResult {
             "real_time_factor": self.real_time_factor,
             "arena_bytes": self.arena_bytes,
             "weights_bytes": self.weights_bytes,
-            "weights": crate::inspect::describe(model)["weights"],
+            "weights": crate::flow::inspect::describe(model)["weights"],
             "flow_steps": d.flow_steps,
             "hidden": d.hidden,
             "threads": 1,
@@ -175,7 +175,7 @@ pub fn bench(
     // Only pushes that generate a frame through the flow are timed, after `warmup` of them
     // (before, the windows fill and, from PCM, the front end's centred STFT).
     let mut times = Vec::with_capacity(frames);
-    crate::synthesis::with_synthesizer(model, 1, model.default_temperature(), |synth| {
+    crate::flow::synthesis::with_synthesizer(model, 1, model.default_temperature(), |synth| {
         let mut pushes = 0usize;
         while times.len() < frames {
             let before = generated.get();

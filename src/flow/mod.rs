@@ -1,0 +1,14 @@
+//! The MoGlow flow on the host: its parameters ([`params`]), the independent f64 likelihood
+//! ([`likelihood`], with [`linalg`]), export and quantisation to the weight blob ([`export`]),
+//! synthesis and streaming through the runtime ([`synthesis`], [`stream`]), and the commands
+//! that describe, time and score a model ([`inspect`], [`bench`](mod@bench), [`evaluate`]).
+
+pub mod bench;
+pub mod evaluate;
+pub mod export;
+pub mod inspect;
+pub mod likelihood;
+pub mod linalg;
+pub mod params;
+pub mod stream;
+pub mod synthesis;

@@ -1,0 +1,7 @@
+//! Files and terminals: `.npy` arrays ([`npy`]), atomic writes and name lists ([`files`]),
+//! printing that survives a closed pipe ([`stdout`]), progress bars ([`progress`]).
+
+pub mod files;
+pub mod npy;
+pub mod progress;
+pub mod stdout;
