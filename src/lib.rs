@@ -7,15 +7,16 @@
 //! By topic:
 //! * [`io`]: `.npy` arrays, atomic files, printing, progress bars;
 //! * [`audio`]: WAV reading, resampling, the log-mel feature recipe;
-//! * [`motion`]: BVH files, rotations, the pose feature layout, poses back to BVH, motion
-//!   statistics and the GENEA measures, drawing;
+//! * [`motion`]: BVH files, rotations, the pose feature layout, motion statistics and the
+//!   GENEA measures, drawing;
 //! * [`flow`]: the flow's parameters, the f64 likelihood, export and quantisation to the blob,
-//!   synthesis and streaming, inspect, bench, evaluate;
+//!   synthesis and streaming, poses to BVH, inspect, bench, evaluate;
 //! * [`import`]: original PyTorch checkpoints (pickle, zip, hparams, state dict to flow, blob);
 //! * [`cli`]: what the command lines share (handing training commands to their binary).
 //!
-//! What may use what: `io` uses nothing here; `audio` and `motion` use `io`; `flow` uses all
-//! three; `import` uses `flow` (to build blobs); `cli` uses anything. The runtime and the
+//! What may use what (`tests/layering.rs` checks it): `io`, `audio` and `cli` use nothing else
+//! of the crate; `motion` uses `io` and `audio` (beats and sound tracks); `flow` uses those
+//! three; `import` uses `flow` (to build blobs), `motion` and `io`. The runtime and the
 //! weight format (other crates) never use this one.
 
 pub mod audio;

@@ -283,7 +283,7 @@ fn run(cli: Cli) -> Result<()> {
                 npyio::write_npy(raw, &[poses.frames(), poses.dim], &poses.standardised)?;
             }
             if let Some(out) = &output {
-                let text = stylegestures::motion::from_poses::poses_to_bvh(&m, &poses)?;
+                let text = stylegestures::flow::to_bvh::poses_to_bvh(&m, &poses)?;
                 fsutil::write_atomic(out, text.as_bytes())?;
                 eprintln!("wrote {} frames to {}", poses.frames(), out.display());
                 if let Some(video) = &render {

@@ -2,6 +2,7 @@
 //! runtime's streaming front end, so host and device compute the same numbers).
 
 pub mod features;
+pub mod loudness;
 
 use anyhow::{anyhow, bail, Context, Result};
 use std::path::Path;

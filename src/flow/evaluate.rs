@@ -21,17 +21,14 @@
 //! -40 dBFS whose loudness rose by at least 3 dB from the frame before, at a local maximum of
 //! that rise.
 
-use crate::audio::{read_wav, Audio};
+use crate::audio::read_wav;
 use crate::motion::bvh::Bvh;
 use crate::motion::stats::{beat_alignment, hellinger, motion_figures, BEAT_SIGMA_S};
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use stylegestures_runtime::Model;
 
-/// Frame rate of the measure.
-pub const FPS: f64 = 20.0;
-/// Loudness threshold of a speech frame (RMS, linear; -40 dBFS).
-pub const SPEECH_RMS: f64 = 0.01;
+pub use crate::audio::loudness::{audio_onsets_s, frame_rms, FPS, SPEECH_RMS};
 /// Displacement lag, frames (0.25 s).
 pub const LAG: usize = 5;
 /// Neighbours on each side that must be loud for a speech frame.
@@ -40,24 +37,6 @@ const SPEECH_HALF_WIDTH: usize = 2;
 const PAUSE_HALF_WIDTH: usize = 15;
 /// Fewest speech and pause frames for a ratio.
 const MIN_FRAMES: usize = 20;
-
-/// RMS of each 50 ms frame of `audio` (frame i covers samples [i hop, (i + 1) hop)).
-pub fn frame_rms(audio: &Audio) -> Vec<f64> {
-    let hop = audio.sample_rate as f64 / FPS;
-    let n = (audio.samples.len() as f64 / hop) as usize;
-    (0..n)
-        .map(|i| {
-            let a = (i as f64 * hop) as usize;
-            let b = (((i + 1) as f64 * hop) as usize).min(audio.samples.len());
-            let ms = audio.samples[a..b]
-                .iter()
-                .map(|&x| (x as f64) * (x as f64))
-                .sum::<f64>()
-                / (b - a).max(1) as f64;
-            ms.sqrt()
-        })
-        .collect()
-}
 
 /// The arm rotation channels (Arm, ForeArm, Hand joints) of every frame.
 pub fn arm_channels(bvh: &Bvh) -> Vec<Vec<f64>> {
@@ -153,32 +132,6 @@ pub struct FileRatios {
     /// The audio onsets of this file (seconds), for scoring another file against them.
     #[serde(skip)]
     pub onsets_s: Vec<f64>,
-}
-
-/// Minimum rise (dB, frame to frame at 20 fps) of an audio onset.
-const ONSET_RISE_DB: f64 = 3.0;
-
-/// Audio onsets (seconds) from the 20 fps RMS (see the module doc).
-pub fn audio_onsets_s(rms: &[f64]) -> Vec<f64> {
-    let db: Vec<f64> = rms.iter().map(|&r| 20.0 * r.max(1e-5).log10()).collect();
-    let rise: Vec<f64> = (0..db.len())
-        .map(|t| {
-            if t == 0 {
-                0.0
-            } else {
-                (db[t] - db[t - 1]).max(0.0)
-            }
-        })
-        .collect();
-    (1..rise.len())
-        .filter(|&t| {
-            rise[t] >= ONSET_RISE_DB
-                && rms[t] > SPEECH_RMS
-                && rise[t] >= rise[t - 1]
-                && rise.get(t + 1).is_none_or(|&n| rise[t] >= n)
-        })
-        .map(|t| t as f64 / FPS)
-        .collect()
 }
 
 fn mean(v: &[f64]) -> f64 {
@@ -278,7 +231,7 @@ pub fn evaluate_file(
     for &seed in seeds {
         let sample = (|| {
             let poses = crate::flow::synthesis::synth_audio(model, &audio, seed, temperature)?;
-            let bvh = crate::motion::from_poses::poses_to_motion(model, &poses)?;
+            let bvh = crate::flow::to_bvh::poses_to_motion(model, &poses)?;
             Ok::<_, anyhow::Error>((speech_pause_ratio(&rms, &arm_channels(&bvh))?, bvh))
         })()
         .with_context(|| format!("{}, seed {seed}", wav.display()))?;

@@ -1,6 +1,7 @@
 //! The MoGlow flow on the host: its parameters ([`params`]), the independent f64 likelihood
 //! ([`likelihood`], with [`linalg`]), export and quantisation to the weight blob ([`export`]),
-//! synthesis and streaming through the runtime ([`synthesis`], [`stream`]), and the commands
+//! synthesis and streaming through the runtime ([`synthesis`], [`stream`]), the poses as BVH
+//! on the model's skeleton ([`to_bvh`]), and the commands
 //! that describe, time and score a model ([`inspect`], [`bench`](mod@bench), [`evaluate`]).
 
 pub mod bench;
@@ -12,3 +13,4 @@ pub mod linalg;
 pub mod params;
 pub mod stream;
 pub mod synthesis;
+pub mod to_bvh;

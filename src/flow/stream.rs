@@ -2,7 +2,7 @@
 //! as it is made, each written and flushed at once: JSON lines, or BVH motion lines after the
 //! skeleton.
 
-use crate::motion::from_poses::MotionWriter;
+use crate::flow::to_bvh::MotionWriter;
 use anyhow::{bail, Context, Result};
 use std::io::{Read, Write};
 use stylegestures_runtime::Model;

@@ -431,8 +431,8 @@ pub fn compare(generated: &[PathBuf], reference: &[PathBuf], audio: &[PathBuf]) 
         .iter()
         .map(|a| {
             let audio = crate::audio::read_wav(a)?;
-            Ok(crate::flow::evaluate::audio_onsets_s(
-                &crate::flow::evaluate::frame_rms(&audio),
+            Ok(crate::audio::loudness::audio_onsets_s(
+                &crate::audio::loudness::frame_rms(&audio),
             ))
         })
         .collect::<Result<_>>()?;

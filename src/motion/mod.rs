@@ -1,9 +1,9 @@
 //! Motion: BVH files ([`bvh`]), rotations ([`rotation`]), the pose feature layout
-//! ([`pose`]), poses back to BVH ([`from_poses`]), statistics ([`stats`]), the GENEA
-//! measures ([`genea`]) and drawing ([`render`]).
+//! ([`pose`]), statistics ([`stats`]), the GENEA measures ([`genea`]) and drawing
+//! ([`render`]). (A model's poses become BVH in `flow::to_bvh`, next to the model.)
 
 pub mod bvh;
-pub mod from_poses;
+
 pub mod genea;
 pub mod pose;
 pub mod render;

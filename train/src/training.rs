@@ -278,7 +278,7 @@ pub fn run_training(
         let blob = build_blob(params, &run_data.blob_meta(params)?, Quant::F32)?;
         let model = stylegestures::flow::synthesis::model(&blob)?;
         let poses = stylegestures::flow::synthesis::synth_audio(&model, audio, 0, 1.0)?;
-        let text = stylegestures::motion::from_poses::poses_to_bvh(&model, &poses)?;
+        let text = stylegestures::flow::to_bvh::poses_to_bvh(&model, &poses)?;
         std::fs::create_dir_all(&samples_dir)?;
         stylegestures::io::files::write_atomic(
             &samples_dir.join(format!("step_{step:07}.bvh")),

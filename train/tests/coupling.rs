@@ -166,7 +166,7 @@ fn trainer_learns_a_strong_audio_coupling() {
     for (seed, temperature) in [(0, 1.0), (1, 1.0), (0, 0.0)] {
         let poses =
             stylegestures::flow::synthesis::synth_wav(&model, &wav, seed, temperature).unwrap();
-        let text = stylegestures::motion::from_poses::poses_to_bvh(&model, &poses).unwrap();
+        let text = stylegestures::flow::to_bvh::poses_to_bvh(&model, &poses).unwrap();
         let out = Bvh::parse(&text).unwrap();
         // Output frame i is at i / fps of the model; compare with the envelope there.
         let step = MOTION_FPS / out.fps();

@@ -84,7 +84,7 @@ fn demo_data_train_export_synth() {
         "export records --temperature"
     );
     let poses = stylegestures::flow::synthesis::synth_wav(&model, wav, 0, 1.0).unwrap();
-    let text = stylegestures::motion::from_poses::poses_to_bvh(&model, &poses).unwrap();
+    let text = stylegestures::flow::to_bvh::poses_to_bvh(&model, &poses).unwrap();
     let bvh = stylegestures::motion::bvh::Bvh::parse(&text).unwrap();
     assert_eq!(bvh.frames(), 81);
 
