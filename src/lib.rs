@@ -14,8 +14,9 @@
 //! * [`import`]: original PyTorch checkpoints (pickle, zip, hparams, state dict to flow, blob);
 //! * [`cli`]: what the command lines share (handing training commands to their binary).
 //!
-//! What may use what (`tests/layering.rs` checks it): `io`, `audio` and `cli` use nothing else
-//! of the crate; `motion` uses `io` and `audio` (beats and sound tracks); `flow` uses those
+//! What may use what (`tests/layering.rs` checks it): `io` and `cli` use nothing else of the
+//! crate; `audio` uses `io` (atomic writes); `motion` uses `io` and `audio` (beats and sound
+//! tracks); `flow` uses those
 //! three; `import` uses `flow` (to build blobs), `motion` and `io`. The runtime and the
 //! weight format (other crates) never use this one.
 

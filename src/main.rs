@@ -112,6 +112,17 @@ enum Command {
         #[arg(long, default_value_t = 480, value_parser = clap::value_parser!(u16).range(64..=2160))]
         height: u16,
     },
+    /// Write one self-contained HTML page that plays MOTION.bvh in a browser, offline
+    /// (three.js, embedded with the BVH and the speech): play, pause and seek, in step with the audio.
+    View {
+        motion: PathBuf,
+        /// The speech to play with the motion (any WAV `synth` reads; embedded as 16-bit PCM).
+        #[arg(long)]
+        audio: Option<PathBuf>,
+        /// Output: the HTML page.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Log-mel features of a WAV (frames x 27, natural log), as the model sees them before standardising.
     Features {
         speech: PathBuf,
@@ -205,6 +216,10 @@ enum Command {
         temperature: Option<f32>,
         #[arg(long)]
         json: bool,
+        /// With --reference: also draw the speed histograms (all joints, then each joint),
+        /// generated against reference, to OUT.png or OUT.svg.
+        #[arg(long, requires = "reference", value_name = "OUT")]
+        plot: Option<PathBuf>,
     },
     /// Per-frame latency, real-time factor, arena and weight bytes of a model.
     /// Per-frame synthesis time, one thread: of a model file, the bundled model, or a random
@@ -365,6 +380,31 @@ fn run(cli: Cli) -> Result<()> {
             let bvh = stylegestures::motion::bvh::Bvh::from_file(&motion)?;
             render_motion(&bvh, audio.as_deref(), &output, side, height as usize)?;
         }
+        Command::View {
+            motion,
+            audio,
+            output,
+        } => {
+            let bvh = stylegestures::motion::bvh::Bvh::from_file(&motion)?;
+            let speech = audio
+                .as_deref()
+                .map(stylegestures::audio::read_wav)
+                .transpose()?;
+            let title = motion.file_name().map_or_else(
+                || motion.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            );
+            let page = stylegestures::motion::view::page(&bvh, speech.as_ref(), &title)
+                .with_context(|| format!("{}", motion.display()))?;
+            stylegestures::io::files::write_atomic(&output, page.as_bytes())?;
+            eprintln!(
+                "wrote {} ({} frames at {} fps, {} KB): open it in a browser",
+                output.display(),
+                bvh.frames(),
+                bvh.fps(),
+                page.len() / 1024
+            );
+        }
         Command::Evaluate {
             motions,
             reference,
@@ -375,10 +415,14 @@ fn run(cli: Cli) -> Result<()> {
             seeds,
             temperature,
             json,
+            plot,
         } => {
             if let Some(reference) = &reference {
                 if motions.is_empty() {
                     bail!("evaluate --reference: give the generated BVH files to compare");
+                }
+                if let Some(plot) = &plot {
+                    stylegestures::motion::plot::format_of(plot)?;
                 }
                 let report = stylegestures::motion::genea::compare(
                     &motions,
@@ -389,6 +433,10 @@ fn run(cli: Cli) -> Result<()> {
                     out!("{}", serde_json::to_string_pretty(&report)?);
                 } else {
                     out!("{}", report.text().trim_end());
+                }
+                if let Some(plot) = &plot {
+                    stylegestures::motion::plot::write(&report, plot)?;
+                    eprintln!("wrote {}", plot.display());
                 }
                 return Ok(());
             }
@@ -522,7 +570,7 @@ fn run(cli: Cli) -> Result<()> {
                 };
                 out!("{out}");
             } else {
-                out!("frames {frames} after {warmup} warm-up, input {input:?}, one thread; weight bytes {}, arena bytes {}", m.weight_bytes(), m.arena_len() * 4);
+                out!("frames {frames} after {warmup} warm-up, input {input:?}, one thread; weight bytes {}, arena bytes {}; algorithmic latency {:.0} ms (look-ahead {} frames, plus the front end's half window and hop)", m.weight_bytes(), m.arena_len() * 4, stylegestures::flow::stream::latency_s(&m) * 1000.0, m.sizes().lookahead);
             }
         }
     }

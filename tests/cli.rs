@@ -306,6 +306,22 @@ fn inspect_and_bench_report_the_model() {
         )),
         "inspect shows the blob's default temperature: {text}"
     );
+    // The algorithmic latency from the blob's look-ahead and front end: F hops, half the FFT
+    // window (frames are centred) and one hop of input.
+    let m = stylegestures::flow::synthesis::model(stylegestures::flow::synthesis::DEFAULT_MODEL)
+        .unwrap();
+    let (mel, f) = (m.mel_config(), m.sizes().lookahead);
+    let (hop, half_window) = (mel.hop as f64, (mel.n_fft / 2) as f64);
+    let want_ms = (f as f64 * hop + half_window + hop) * 1000.0 / mel.sample_rate as f64;
+    let shown = text
+        .lines()
+        .find_map(|l| l.strip_prefix("algorithmic_latency_ms"))
+        .expect("inspect shows the latency")
+        .trim();
+    assert!(
+        (shown.parse::<f64>().unwrap() - want_ms).abs() < 1e-6,
+        "{shown} vs {want_ms}"
+    );
     let coupling =
         match stylegestures::flow::synthesis::model(stylegestures::flow::synthesis::DEFAULT_MODEL)
             .unwrap()

@@ -8,7 +8,7 @@ use common::*;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 use stylegestures::motion::genea::{
-    beat_consistency, compare, first_canonical_correlation, hand_beats,
+    beat_consistency, cca_chance_level, compare, first_canonical_correlation, hand_beats,
 };
 
 /// A two-joint BVH (Hips with position channels, a RightHand 10 units above it, no rotation)
@@ -159,8 +159,18 @@ fn canonical_correlation_of_a_linear_map_is_1_and_of_independent_noise_is_small(
         .collect();
     let c = first_canonical_correlation(&x, &z).unwrap();
     // For independent 3-d Gaussians the largest sample canonical correlation is about
-    // (sqrt(3) + sqrt(3)) / sqrt(n) = 0.077 at n = 2000; 0.15 is twice that.
-    assert!(c < 0.15, "independent noise: {c}");
+    // (sqrt(3) + sqrt(3)) / sqrt(n) = 0.077 at n = 2000 (Wachter's edge, which
+    // cca_chance_level gives); 0.15 is twice that.
+    let chance = cca_chance_level(n, 3, 3).unwrap();
+    assert!((chance - 2.0 * (0.0015f64 * 0.9985).sqrt()).abs() < 1e-12);
+    assert!(
+        c < 2.0 * chance,
+        "independent noise: {c} (chance {chance:.3})"
+    );
+    // With no more frames than features on both sides, any two series correlate fully.
+    assert!(cca_chance_level(6, 3, 3).is_none());
+    let few = first_canonical_correlation(&x[..6], &z[..6]).unwrap();
+    assert!(few > 0.999, "6 frames of 3 + 3 independent features: {few}");
     assert!(
         first_canonical_correlation(&x, &z[..10]).is_none(),
         "lengths differ"
@@ -222,7 +232,11 @@ fn a_60_fps_reference_is_compared_at_20_fps_and_says_so() {
         "{:?}",
         a.notes
     );
-    assert!(b.notes.is_empty());
+    assert!(
+        b.notes.iter().all(|n| !n.contains("fps")),
+        "one rate, nothing brought to another: {:?}",
+        b.notes
+    );
     assert_eq!(a.jerk[1].mean, b.jerk[1].mean);
     assert_eq!(a.speed_hellinger, b.speed_hellinger);
     assert!(a.speed_hellinger < 1e-6, "the same motion at both rates");
@@ -250,6 +264,34 @@ fn the_cli_prints_the_measures_and_refuses_a_lonely_reference() {
     );
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     assert!(v["speed_hellinger"].as_f64().unwrap() < 1e-6);
+    // 60 frames of 2 joints (6 position features a side): CCA, with its chance level.
+    assert!(v["notes"][0]
+        .as_str()
+        .unwrap()
+        .contains("independent motion would give about 0.60"));
+    // 10 frames of 6 + 6 features: CCA would be 1 for any motion, so it is left out.
+    let short = write(
+        dir.path(),
+        "short.bvh",
+        &bvh_text(10, 20.0, |f| (f as f64).sin()),
+    );
+    let json = run_ok(
+        exe()
+            .arg("evaluate")
+            .arg(&short)
+            .arg("--reference")
+            .arg(&short)
+            .arg("--json"),
+    );
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert!(v["cca"].is_null(), "{v}");
+    assert!(
+        v["notes"][0]
+            .as_str()
+            .unwrap()
+            .contains("CCA left out for 10-frame files"),
+        "{v}"
+    );
     let out = exe()
         .arg("evaluate")
         .arg("--reference")
@@ -257,4 +299,99 @@ fn the_cli_prints_the_measures_and_refuses_a_lonely_reference() {
         .output()
         .unwrap();
     assert!(!out.status.success());
+}
+
+#[test]
+fn plot_draws_each_histogram_where_its_speeds_are() {
+    let dir = tempfile::tempdir().unwrap();
+    let fps = 20.0;
+    // Generated at 3.5 units/s (bin 3), reference at 20.2 units/s (bin 20): disjoint.
+    let slow = write(
+        dir.path(),
+        "slow.bvh",
+        &bvh_text(40, fps, |f| 3.5 * f as f64 / fps),
+    );
+    let fast = write(
+        dir.path(),
+        "fast.bvh",
+        &bvh_text(40, fps, |f| 20.2 * f as f64 / fps),
+    );
+    let png_path = dir.path().join("speeds.png");
+    run_ok(
+        exe()
+            .arg("evaluate")
+            .arg(&slow)
+            .arg("--reference")
+            .arg(&fast)
+            .arg("--plot")
+            .arg(&png_path),
+    );
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(&png_path).unwrap(),
+    ));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    // Two joints: the pooled chart (420 px) and one row of per-joint charts (200 px).
+    assert_eq!((info.width, info.height), (1200, 620));
+    // Mean column of the generated (red) and the reference (blue) ink in the upper half of
+    // the pooled chart, where only the bins holding every frame reach (at share 1).
+    let mean_column = |want: fn(u8, u8, u8) -> bool| {
+        let (mut sum, mut n) = (0usize, 0usize);
+        for y in 0..210usize {
+            for x in 0..1200usize {
+                let p = &buf[(y * 1200 + x) * 3..][..3];
+                if want(p[0], p[1], p[2]) {
+                    sum += x;
+                    n += 1;
+                }
+            }
+        }
+        assert!(n > 50, "ink drawn ({n} pixels)");
+        sum as f64 / n as f64
+    };
+    let red = mean_column(|r, g, b| r > 150 && g < 100 && b < 100);
+    let blue = mean_column(|r, g, b| b > 120 && r < 90 && g > 70 && g < 170);
+    // The x axis spans 50 bins over about 1100 px: bins 3 and 20 are ~370 px apart.
+    assert!(
+        blue - red > 250.0,
+        "generated ink at x {red:.0}, reference at x {blue:.0}"
+    );
+
+    let svg_path = dir.path().join("speeds.svg");
+    run_ok(
+        exe()
+            .arg("evaluate")
+            .arg(&slow)
+            .arg("--reference")
+            .arg(&fast)
+            .arg("--plot")
+            .arg(&svg_path),
+    );
+    let svg = std::fs::read_to_string(&svg_path).unwrap();
+    for text in [
+        "Hellinger distance 1.000",
+        "Hips (1.000)",
+        "RightHand (1.000)",
+        "generated",
+        "reference",
+    ] {
+        assert!(svg.contains(text), "{text} in the SVG");
+    }
+
+    let out = exe()
+        .arg("evaluate")
+        .arg(&slow)
+        .arg("--reference")
+        .arg(&fast)
+        .arg("--plot")
+        .arg(dir.path().join("speeds.txt"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("speeds.txt") && err.contains(".png or .svg"),
+        "{err}"
+    );
 }

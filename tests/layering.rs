@@ -5,7 +5,7 @@ use std::path::Path;
 
 const ALLOWED: &[(&str, &[&str])] = &[
     ("io", &[]),
-    ("audio", &[]),
+    ("audio", &["io"]),
     ("cli", &[]),
     ("motion", &["io", "audio"]),
     ("flow", &["io", "audio", "motion"]),

@@ -138,20 +138,27 @@ fn downmix(interleaved: &[f32], channels: usize) -> Vec<f32> {
 
 /// Writes mono 16-bit PCM (`round(x * 32768)`, clamped).
 pub fn write_wav_i16(path: &Path, audio: &Audio) -> Result<()> {
+    let bytes = encode_wav_i16(audio)?;
+    crate::io::files::write_atomic(path, &bytes)
+        .with_context(|| format!("{}: cannot write WAV", path.display()))
+}
+
+/// The bytes of [`write_wav_i16`]'s file.
+pub fn encode_wav_i16(audio: &Audio) -> Result<Vec<u8>> {
     let spec = hound::WavSpec {
         channels: 1,
         sample_rate: audio.sample_rate,
         bits_per_sample: 16,
         sample_format: hound::SampleFormat::Int,
     };
-    let write = || -> hound::Result<()> {
-        let mut w = hound::WavWriter::create(path, spec)?;
-        for &x in &audio.samples {
-            w.write_sample((x * 32768.0).round().clamp(-32768.0, 32767.0) as i16)?;
-        }
-        w.finalize()
-    };
-    write().with_context(|| format!("{}: cannot write WAV", path.display()))
+    let mut bytes = std::io::Cursor::new(Vec::with_capacity(44 + 2 * audio.samples.len()));
+    let mut w = hound::WavWriter::new(&mut bytes, spec).context("cannot encode WAV")?;
+    for &x in &audio.samples {
+        w.write_sample((x * 32768.0).round().clamp(-32768.0, 32767.0) as i16)
+            .context("cannot encode WAV")?;
+    }
+    w.finalize().context("cannot encode WAV")?;
+    Ok(bytes.into_inner())
 }
 
 // ---------------------------------------------------------------------------------------

@@ -101,9 +101,9 @@ pub fn speech_pause_ratio(rms: &[f64], arms: &[Vec<f64>]) -> Result<f64> {
     Ok((speech.0 / speech.1 as f64) / (pause.0 / pause.1 as f64).max(1e-9))
 }
 
-/// `bvh` at 20 fps (every k-th frame; it is an error unless its rate is a multiple of 20).
+/// `bvh` at 20 fps (every k-th frame at a multiple of 20, else interpolated).
 pub fn at_measure_rate(bvh: &Bvh) -> Result<Bvh> {
-    crate::motion::pose::decimate(bvh, FPS)
+    crate::motion::resample::resample(bvh, FPS)
 }
 
 /// The figures of one speech file.

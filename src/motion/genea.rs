@@ -15,8 +15,9 @@
 //! * the first canonical correlation (CCA) of generated and reference positions, per pair of
 //!   files of the same length.
 //!
-//! Both sides are compared at one frame rate: where they differ, the faster is decimated to the
-//! slower (an integer ratio), and the report says so.
+//! Both sides are compared at one frame rate: where they differ, the faster is brought to the
+//! slower (every k-th frame for an integer ratio, else interpolated: `motion::resample`), and
+//! the report says so.
 
 use crate::motion::bvh::Bvh;
 use crate::motion::stats::{hellinger, joint_positions, speed_histogram, BEAT_SIGMA_S};
@@ -75,6 +76,10 @@ pub struct Report {
     pub speed_hellinger: f64,
     /// Per common joint (by name), the Hellinger distance of its speed histograms.
     pub joint_speed_hellinger: Vec<(String, f64)>,
+    /// Per common joint (as `joint_speed_hellinger`), its pooled speed histograms
+    /// (generated, reference), for `--plot`; left out of the JSON.
+    #[serde(skip)]
+    pub joint_speed_histograms: Vec<[Vec<f64>; 2]>,
     pub speed_histogram_generated: Vec<f64>,
     pub speed_histogram_reference: Vec<f64>,
     pub beat_consistency: Option<Spread>,
@@ -133,7 +138,8 @@ fn load(path: &Path) -> Result<Bvh> {
 
 fn prepare(path: &Path, bvh: &Bvh, fps: f64, common: &[String]) -> Result<Motion> {
     let bvh = if (bvh.fps() - fps).abs() > 1e-6 * fps {
-        crate::motion::pose::decimate(bvh, fps).with_context(|| format!("{}", path.display()))?
+        crate::motion::resample::resample(bvh, fps)
+            .with_context(|| format!("{}", path.display()))?
     } else {
         bvh.clone()
     };
@@ -357,6 +363,19 @@ fn forward_solve(l: &[f64], d: usize, b: &mut [f64], cols: usize, c: usize) {
     }
 }
 
+/// What the first canonical correlation of `n` frames of two *independent* series with `p`
+/// and `q` features tends to (Wachter's edge: the largest sample canonical correlation of
+/// independent Gaussians is near `sqrt((sqrt(a (1 - b)) + sqrt(b (1 - a)))^2)` with `a = p / n`,
+/// `b = q / n`), so a measured CCA can be read against chance. `None` where `n <= p + q`:
+/// there a combination of one side always matches the other exactly, whatever the motion.
+pub fn cca_chance_level(n: usize, p: usize, q: usize) -> Option<f64> {
+    if n <= p + q {
+        return None;
+    }
+    let (a, b) = (p as f64 / n as f64, q as f64 / n as f64);
+    Some(((a * (1.0 - b)).sqrt() + (b * (1.0 - a)).sqrt()).min(1.0))
+}
+
 fn flat(positions: &[Vec<DVec3>]) -> Vec<Vec<f64>> {
     positions
         .iter()
@@ -392,8 +411,14 @@ pub fn compare(generated: &[PathBuf], reference: &[PathBuf], audio: &[PathBuf]) 
         .chain(reference.iter().zip(&refs))
     {
         if (b.fps() - fps).abs() > 1e-6 * fps {
+            let ratio = b.fps() / fps;
+            let how = if (ratio - ratio.round()).abs() <= 1e-3 * ratio.round() {
+                "decimated"
+            } else {
+                "resampled (rotations by slerp)"
+            };
             notes.push(format!(
-                "{}: {:.3} fps decimated to {fps:.3} fps to compare at one rate",
+                "{}: {:.3} fps {how} to {fps:.3} fps to compare at one rate",
                 p.display(),
                 b.fps()
             ));
@@ -461,6 +486,10 @@ pub fn compare(generated: &[PathBuf], reference: &[PathBuf], audio: &[PathBuf]) 
                 beat_consistency_mismatched: other,
                 cca: pair
                     .filter(|p| p.positions.len() == m.positions.len())
+                    .filter(|p| {
+                        let features = |m: &Motion| m.positions.first().map_or(0, Vec::len) * 3;
+                        cca_chance_level(m.positions.len(), features(m), features(p)).is_some()
+                    })
                     .and_then(|p| {
                         first_canonical_correlation(&flat(&m.positions), &flat(&p.positions))
                     }),
@@ -471,6 +500,27 @@ pub fn compare(generated: &[PathBuf], reference: &[PathBuf], audio: &[PathBuf]) 
         .enumerate()
         .map(|(i, m)| measures(m, i, rm.get(i), true))
         .collect();
+    // What CCA means at these sizes, once per size.
+    let mut cca_notes = std::collections::BTreeSet::new();
+    for (g, r) in gm.iter().zip(&rm) {
+        let n = g.positions.len();
+        if n != r.positions.len() {
+            continue;
+        }
+        let f = g.positions.first().map_or(0, Vec::len) * 3;
+        cca_notes.insert(match cca_chance_level(n, f, f) {
+            None => format!(
+                "CCA left out for {n}-frame files: with {f} position features a side it needs \
+                 more than {} frames (below, any two motions give 1)",
+                2 * f
+            ),
+            Some(c) => format!(
+                "CCA of {n}-frame files ({f} position features a side): independent motion \
+                 would give about {c:.2}"
+            ),
+        });
+    }
+    notes.extend(cca_notes);
     let reference_m: Vec<FileMeasures> = rm
         .iter()
         .enumerate()
@@ -500,15 +550,13 @@ pub fn compare(generated: &[PathBuf], reference: &[PathBuf], audio: &[PathBuf]) 
         sum
     };
     let (hg, hr) = (pooled(&gm, None), pooled(&rm, None));
+    let joint_speed_histograms: Vec<[Vec<f64>; 2]> = (0..common.len())
+        .map(|j| [pooled(&gm, Some(j)), pooled(&rm, Some(j))])
+        .collect();
     let joint_speed_hellinger = common
         .iter()
-        .enumerate()
-        .map(|(j, n)| {
-            (
-                n.clone(),
-                hellinger(&pooled(&gm, Some(j)), &pooled(&rm, Some(j))),
-            )
-        })
+        .zip(&joint_speed_histograms)
+        .map(|(n, [g, r])| (n.clone(), hellinger(g, r)))
         .collect();
     let opt_spread = |v: Vec<f64>| (!v.is_empty()).then(|| spread(v.into_iter()));
     Ok(Report {
@@ -522,6 +570,7 @@ pub fn compare(generated: &[PathBuf], reference: &[PathBuf], audio: &[PathBuf]) 
         ],
         speed_hellinger: hellinger(&hg, &hr),
         joint_speed_hellinger,
+        joint_speed_histograms,
         speed_histogram_generated: hg,
         speed_histogram_reference: hr,
         beat_consistency: opt_spread(

@@ -244,6 +244,8 @@ pub fn run_training(
         window: cfg.window + cfg.seqlen + cfg.lookahead,
         pose_dropout: cfg.pose_dropout as f32,
         control_gain: cfg.control_gain as f32,
+        joint_map: cfg.joint_map.clone(),
+        allow_missing_joints: cfg.allow_missing_joints,
         ..DatasetConfig::default()
     };
     let ds = Dataset::load(data_dir, &ds_cfg)?;

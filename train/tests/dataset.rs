@@ -638,7 +638,8 @@ fn errors_name_the_file() {
     eprintln!("error: {e}");
     assert!(e.contains("alpha.bvh") && e.contains("beta.wav"), "{e}");
     std::fs::remove_file(dir.join("audio/beta.wav")).unwrap();
-    // 30 fps cannot be decimated to 20 fps.
+    // 30 fps is not a multiple of 20: the motion is interpolated to 20 fps (it used to be an
+    // error); 10 s of it gives as many frames as 10 s at 60 fps.
     write_pair(
         dir,
         "thirty",
@@ -651,9 +652,21 @@ fn errors_name_the_file() {
         &genea_bvh(900, 60.0, 0.0),
         &tone(10.0, 16000, 100.0),
     );
-    let e = format!("{:#}", Dataset::load(dir, &cfg).unwrap_err());
-    eprintln!("error: {e}");
-    assert!(e.contains("thirty.bvh") && e.contains("30"), "{e}");
+    let ds = Dataset::load(dir, &cfg).unwrap();
+    let frames = |name: &str| {
+        ds.train
+            .iter()
+            .chain(&ds.valid)
+            .find(|s| s.name == name && !s.mirrored)
+            .unwrap_or_else(|| panic!("{name} loaded"))
+            .frames
+    };
+    assert!(
+        frames("thirty").abs_diff(frames("zeta")) <= 1,
+        "30 fps: {} frames, 60 fps: {}",
+        frames("thirty"),
+        frames("zeta")
+    );
     std::fs::remove_file(dir.join("bvh/thirty.bvh")).unwrap();
     // A skeleton without the GENEA joints (all required by default).
     let simple = root().join("tests/fixtures/bvh/bvhio-1.3.9__example.bvh");
@@ -770,4 +783,124 @@ fn real_fixture_round_trips_through_load() {
     }
     // Validation audio (44.1 kHz) resampled to 16 kHz: close to the 16 kHz rendering's features.
     assert_eq!(ds.train[0].control.len(), ds.valid[0].control.len());
+}
+
+// ---------------------------------------------------------------------------------------
+// Skeletons with other joint names.
+
+/// GENEA 2022 (Talking With Hands) names of the 15 joints, where it has them (it has one
+/// neck joint, so Neck1 has no counterpart).
+const GENEA_2022_NAMES: [(&str, &str); 14] = [
+    ("Spine", "b_spine0"),
+    ("Spine1", "b_spine1"),
+    ("Spine2", "b_spine2"),
+    ("Spine3", "b_spine3"),
+    ("Neck", "b_neck0"),
+    ("Head", "b_head"),
+    ("RightShoulder", "b_r_shoulder"),
+    ("RightArm", "b_r_arm"),
+    ("RightForeArm", "b_r_forearm"),
+    ("RightHand", "b_r_wrist"),
+    ("LeftShoulder", "b_l_shoulder"),
+    ("LeftArm", "b_l_arm"),
+    ("LeftForeArm", "b_l_forearm"),
+    ("LeftHand", "b_l_wrist"),
+];
+
+#[test]
+fn a_joint_map_lets_other_names_supply_the_joints() {
+    let motion = genea_bvh(600, 60.0, 0.3);
+    let mut renamed = motion.clone();
+    renamed
+        .rename_joints(
+            GENEA_2022_NAMES
+                .iter()
+                .map(|&(ours, theirs)| (ours, theirs)),
+        )
+        .unwrap();
+    renamed.rename_joints([("Neck1", "b_neck1")]).unwrap();
+    let load = |bvh: &Bvh, cfg: &DatasetConfig| {
+        let tmp = tempfile::tempdir().unwrap();
+        layout_dirs(tmp.path());
+        write_pair(tmp.path(), "a", bvh, &tone(10.0, 16000, 220.0));
+        write_pair(tmp.path(), "b", bvh, &tone(10.0, 16000, 330.0));
+        Dataset::load(tmp.path(), cfg)
+    };
+    let plain = load(&motion, &DatasetConfig::default()).unwrap();
+
+    // Without a map the names are not found, and the error says which file and joint.
+    let e = format!(
+        "{:#}",
+        load(&renamed, &DatasetConfig::default()).unwrap_err()
+    );
+    assert!(e.contains("a.bvh") && e.contains("Spine"), "{e}");
+
+    let mut map: std::collections::BTreeMap<String, String> = GENEA_2022_NAMES
+        .iter()
+        .map(|&(ours, theirs)| (theirs.to_string(), ours.to_string()))
+        .collect();
+    map.insert("b_neck1".into(), "Neck1".into());
+    let cfg = DatasetConfig {
+        joint_map: map.clone(),
+        ..Default::default()
+    };
+    let mapped = load(&renamed, &cfg).unwrap();
+    // The same known trajectory, joint for joint: identical features and skeleton.
+    assert_eq!(mapped.pose_joints, plain.pose_joints);
+    assert_eq!(mapped.skeleton_hierarchy, plain.skeleton_hierarchy);
+    assert_eq!(mapped.train.len(), plain.train.len());
+    for (m, p) in mapped
+        .train
+        .iter()
+        .chain(&mapped.valid)
+        .zip(plain.train.iter().chain(&plain.valid))
+    {
+        assert_eq!((m.mirrored, m.frames), (p.mirrored, p.frames));
+        assert_eq!(m.pose, p.pose, "{} (mirrored {})", m.name, m.mirrored);
+    }
+
+    // GENEA 2022 has no second neck joint: a map without one (the joint keeps a name the
+    // model does not know) and allow_missing_joints train on the 14 others.
+    let only_14 = renamed.clone();
+    map.remove("b_neck1");
+    let cfg14 = DatasetConfig {
+        joint_map: map.clone(),
+        allow_missing_joints: true,
+        ..Default::default()
+    };
+    let fourteen = load(&only_14, &cfg14).unwrap();
+    assert_eq!(fourteen.pose_joints.len(), 14);
+    assert!(!fourteen.pose_joints.iter().any(|n| n == "Neck1"));
+
+    // A map naming a joint the files lack, or making two joints share a name, is refused.
+    let mut bad = map.clone();
+    bad.insert("b_tail".into(), "Tail".into());
+    let e = format!(
+        "{:#}",
+        load(
+            &only_14,
+            &DatasetConfig {
+                joint_map: bad,
+                allow_missing_joints: true,
+                ..Default::default()
+            }
+        )
+        .unwrap_err()
+    );
+    assert!(e.contains("a.bvh") && e.contains("b_tail"), "{e}");
+    let mut clash = map;
+    clash.insert("b_spine1".into(), "Spine".into());
+    let e = format!(
+        "{:#}",
+        load(
+            &only_14,
+            &DatasetConfig {
+                joint_map: clash,
+                allow_missing_joints: true,
+                ..Default::default()
+            }
+        )
+        .unwrap_err()
+    );
+    assert!(e.contains("two joints") && e.contains("Spine"), "{e}");
 }

@@ -282,3 +282,50 @@ fn demo_data_train_export_synth() {
         .unwrap();
     assert!(!bad.status.success());
 }
+
+/// Look-ahead F from 0 (no future speech, latency of the front end only) to 20 (the
+/// reference's second) trains, exports, records F in the blob and synthesises every frame.
+#[test]
+fn every_lookahead_from_0_to_20_trains_exports_and_synthesises() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("demo");
+    run_ok(exe().arg("make-demo-data").arg(&data).args([
+        "--files",
+        "3",
+        "--seconds",
+        "9",
+        "--procedural",
+    ]));
+    let wav = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../examples/speech.wav"
+    ));
+    for f in [0usize, 7, 20] {
+        let cfg = dir.path().join(format!("f{f}.toml"));
+        std::fs::write(
+            &cfg,
+            format!("k = 1\nhidden = 4\nbatch_size = 2\nsteps = 2\nlookahead = {f}\nlog_every = 1\nval_every = 2\nprogress = false\n"),
+        )
+        .unwrap();
+        let run = dir.path().join(format!("run{f}"));
+        run_ok(&mut train_cmd(&data, &run, &cfg));
+        let blob = dir.path().join(format!("f{f}.sgw"));
+        run_ok(exe().arg("export").arg(&run).arg("-o").arg(&blob));
+        let bytes = std::fs::read(&blob).unwrap();
+        let model = stylegestures::flow::synthesis::model(&bytes).unwrap();
+        assert_eq!(model.sizes().lookahead, f, "the blob records F");
+        let latency = stylegestures::flow::stream::latency_s(&model);
+        let want = (f as f64 + 1.0) * 0.05 + 1024.0 / 16000.0;
+        assert!(
+            (latency - want).abs() < 1e-9,
+            "F {f}: latency {latency} s, want {want}"
+        );
+        let poses = stylegestures::flow::synthesis::synth_wav(&model, wav, 0, 1.0).unwrap();
+        assert_eq!(
+            poses.frames(),
+            81,
+            "F {f}: one pose per 50 ms of the 4 s of speech"
+        );
+        assert!(poses.features.iter().all(|v| v.is_finite()));
+    }
+}

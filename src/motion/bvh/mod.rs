@@ -347,6 +347,37 @@ impl Bvh {
         })
     }
 
+    /// Renames joints: each `(from, to)` pair of `map` gives the joint named exactly `from`
+    /// the name `to` (a skeleton with other names, such as GENEA 2022's `b_r_arm`, then
+    /// supplies the joints a model knows as `RightArm`). Every `from` must be in the skeleton
+    /// and the names must stay unique; the error names the joint.
+    pub fn rename_joints<'m>(
+        &mut self,
+        map: impl IntoIterator<Item = (&'m str, &'m str)>,
+    ) -> Result<(), String> {
+        let mut names: Vec<String> = self.joints.iter().map(|j| j.name.clone()).collect();
+        for (from, to) in map {
+            let i = self
+                .joints
+                .iter()
+                .position(|j| j.name == from)
+                .ok_or_else(|| format!("joint map: the skeleton has no joint named '{from}'"))?;
+            names[i] = to.to_string();
+        }
+        for (i, n) in names.iter().enumerate() {
+            if n.is_empty() || n.chars().any(char::is_whitespace) {
+                return Err(format!("joint map: '{n}' is not a BVH joint name"));
+            }
+            if names[..i].contains(n) {
+                return Err(format!("joint map: two joints would be named '{n}'"));
+            }
+        }
+        for (j, n) in self.joints.iter_mut().zip(names) {
+            j.name = n;
+        }
+        Ok(())
+    }
+
     /// Rotation order of joint `joint` (see [`Joint::rotation_order`]).
     pub fn rotation_order(&self, joint: usize) -> Option<[Axis; 3]> {
         self.joints.get(joint)?.rotation_order()

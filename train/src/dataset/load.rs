@@ -91,8 +91,14 @@ fn load_pair(
     mirror: bool,
 ) -> Result<Loaded> {
     let names: Vec<&str> = cfg.joints.iter().map(String::as_str).collect();
-    let bvh = Bvh::from_file(bvh_path)?;
+    let mut bvh = Bvh::from_file(bvh_path)?;
     let ctx = || format!("BVH file {}", bvh_path.display());
+    bvh.rename_joints(
+        cfg.joint_map
+            .iter()
+            .map(|(from, to)| (from.as_str(), to.as_str())),
+    )
+    .map_err(|e| anyhow!("BVH file {}: {e}", bvh_path.display()))?;
     let layout = if cfg.allow_missing_joints {
         PoseLayout::reference_order_present(&bvh, &names)
     } else {
@@ -106,7 +112,10 @@ fn load_pair(
             names.join(", ")
         );
     }
-    let mut motion = pose::decimate(&bvh, cfg.fps as f64).with_context(ctx)?;
+    // Every k-th frame where the rate is a multiple of the model's (the reference's way),
+    // otherwise interpolated (30 fps GENEA 2022/2023 and ZEGGS data, 120 fps BEAT).
+    let mut motion =
+        stylegestures::motion::resample::resample(&bvh, cfg.fps as f64).with_context(ctx)?;
     drop(bvh);
     pose::hip_centric(&mut motion);
     let to_f32 = |v: Vec<f64>| v.into_iter().map(|x| x as f32).collect::<Vec<f32>>();

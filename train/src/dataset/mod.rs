@@ -54,7 +54,12 @@ pub struct DatasetConfig {
     pub joints: Vec<String>,
     /// Use the listed joints that the skeleton has instead of requiring all of them.
     pub allow_missing_joints: bool,
-    /// Frame rate of both streams (20). BVH rates must be integer multiples of it.
+    /// Joint renames applied to every BVH as it is read, before the joints are looked up:
+    /// the name in the files -> the name in `joints` (see `Bvh::rename_joints`).
+    #[serde(default)]
+    pub joint_map: std::collections::BTreeMap<String, String>,
+    /// Frame rate of both streams (20). BVHs at other rates are brought to it: every k-th
+    /// frame for an integer ratio, else resampled (`stylegestures::motion::resample`).
     pub fps: u32,
     /// The audio is resampled to this rate before the mel front end (16000; GENEA audio is
     /// 44.1 kHz). Must be a multiple of `fps` and at least 16 kHz.
@@ -91,6 +96,7 @@ impl Default for DatasetConfig {
                 .map(|s| s.to_string())
                 .collect(),
             allow_missing_joints: false,
+            joint_map: Default::default(),
             fps: 20,
             sample_rate: 16000,
             pad: PadMode::Reflect,

@@ -63,6 +63,13 @@ pub struct TrainConfig {
     /// Multiplies the standardised speech features (folded into the exported scalers); below 1
     /// it slows the first layer's learning from the many speech inputs (see docs/training.md).
     pub control_gain: f64,
+    /// Joint renames for data whose skeleton names joints otherwise (a `[joint_map]` table,
+    /// name in the files = name the model uses, e.g. GENEA 2022's `b_r_arm = "RightArm"`);
+    /// applied to every BVH as it is read.
+    pub joint_map: std::collections::BTreeMap<String, String>,
+    /// Train on those of the model's 15 joints the skeleton has (after `joint_map`) instead
+    /// of requiring all of them.
+    pub allow_missing_joints: bool,
     /// 0 (default): the reference's coupling scale `sigmoid(h + 2)`, which can only widen the
     /// generated distribution. Above 0: `exp(b * tanh(h / b))` with this bound `b` (at most
     /// 10), which can narrow it too (an extension of the reference; the blob records it).
@@ -120,6 +127,8 @@ impl Default for TrainConfig {
             window: 95,
             pose_dropout: 0.4,
             control_gain: 1.0,
+            joint_map: Default::default(),
+            allow_missing_joints: false,
             coupling_bound: 0.0,
             steps: 80_000,
             lr: 1.5e-3,
