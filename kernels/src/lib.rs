@@ -13,6 +13,11 @@
 //! Which variant runs: [`Kernels::best`]. With the `std` feature it detects CPU features at
 //! run time (call it once, at load); without, it picks what `cfg(target_feature)` enables.
 //! `unsafe` is confined to the SIMD variants, each block with its `// SAFETY:` argument.
+//!
+//! Also here: the exp-based activations of the SIMD cells ([`activation`]) and the real FFT of
+//! the runtime's front end ([`fft`]). Depends on no other crate of the workspace (libm, and
+//! std only for CPU detection); the runtime uses it. `kernels/tests/variants.rs` is the one
+//! suite every variant passes.
 #![no_std]
 #![deny(unsafe_op_in_unsafe_fn)]
 

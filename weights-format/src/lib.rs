@@ -4,6 +4,11 @@
 //! an allocator. [`Blob::from_bytes`] checks magic, version and checksum, decodes, and then
 //! validates every shape against the model dimensions with checked arithmetic, so that no
 //! byte string makes it panic. Encoding (`Blob::to_vec`, [`OwnedTensor`]) needs `alloc`.
+//!
+//! Where things are: `schema.rs` (the blob's types, per format version), `tensor.rs` (typed
+//! views of tensor bytes), `validate.rs` (shapes against dimensions), [`size`] (checked size
+//! arithmetic), `crc.rs`, `error.rs`. Depends on postcard, serde, heapless and half only, and on no
+//! other crate of the workspace; every other crate uses it.
 #![no_std]
 #![forbid(unsafe_code)]
 
