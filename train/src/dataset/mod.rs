@@ -5,7 +5,8 @@
 //!
 //! * a directory `DIR/bvh/NAME.bvh` + `DIR/audio/NAME.wav`, matched by `NAME` (see
 //!   [`Dataset::load`]);
-//! * motion decimated to [`DatasetConfig::fps`] (every k-th frame), hip-centric (root position
+//! * motion brought to [`DatasetConfig::fps`] (every k-th frame where the rate is a multiple,
+//!   else resampled; joints renamed first by [`DatasetConfig::joint_map`]), hip-centric (root position
 //!   and rotation zero), optionally mirrored copies of the training files
 //!   ([`stylegestures::motion::pose::mirror`]; the copy shares the audio), pose features = unrolled exponential
 //!   maps of the selected joints in the reference order
@@ -31,154 +32,21 @@
 //! each frame's features contiguous. With pose dropout each of the `seqlen` pose slots of each
 //! `cond_t` is zeroed independently with probability [`DatasetConfig::pose_dropout`]; control is
 //! never masked. A [`Batch`] is channels first: `x` is `[B, D, T]`, `cond` is `[B, cond_dim, T]`.
+//!
+//! Files: `config.rs` (the settings), `load.rs` (reading a data folder), `scaling.rs` (the
+//! standardisation), this one (sequences, windows, batches).
 
+mod config;
 mod load;
+mod scaling;
+
+pub use config::DatasetConfig;
+use scaling::{fit, standardise};
+pub use scaling::{Scalers, STD_FLOOR};
 
 use anyhow::{bail, Context, Result};
-use serde::{Deserialize, Serialize};
-use stylegestures::audio::features::stylegestures_mel_config;
 use stylegestures::audio::{log_mel, Audio};
-use stylegestures_runtime::frontend::MelConfig;
 use stylegestures_runtime::rng::Pcg32;
-use stylegestures_weights::PadMode;
-
-/// Standard deviations below this count as "constant feature": the scale is set to 1 instead.
-pub const STD_FLOOR: f64 = 1e-8;
-
-/// How the data is prepared and cut into samples. [`Default`] gives the StyleGestures / GENEA
-/// values (audio resampled to 16 kHz).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct DatasetConfig {
-    /// Joints whose rotations are the pose features (default [`stylegestures::motion::pose::GENEA_JOINTS`]);
-    /// the feature order is the reference order (reverse hierarchy order), not this order.
-    pub joints: Vec<String>,
-    /// Use the listed joints that the skeleton has instead of requiring all of them.
-    pub allow_missing_joints: bool,
-    /// Joint renames applied to every BVH as it is read, before the joints are looked up:
-    /// the name in the files -> the name in `joints` (see `Bvh::rename_joints`).
-    #[serde(default)]
-    pub joint_map: std::collections::BTreeMap<String, String>,
-    /// Frame rate of both streams (20). BVHs at other rates are brought to it: every k-th
-    /// frame for an integer ratio, else resampled (`stylegestures::motion::resample`).
-    pub fps: u32,
-    /// The audio is resampled to this rate before the mel front end (16000; GENEA audio is
-    /// 44.1 kHz). Must be a multiple of `fps` and at least 16 kHz.
-    pub sample_rate: u32,
-    /// STFT edge padding of the mel front end (Reflect, as librosa's default).
-    pub pad: PadMode,
-    /// Past pose frames in the conditioning (5).
-    pub seqlen: usize,
-    /// Future control frames beyond the current one in the conditioning (20).
-    pub lookahead: usize,
-    /// Window length in frames (120 = 6 s).
-    pub window: usize,
-    /// Frames between window starts (60 = 50 % overlap).
-    pub window_step: usize,
-    /// Add a mirrored copy of every training file (not of validation files).
-    pub mirror: bool,
-    /// Probability that a past-pose slot of the conditioning is zeroed in training batches.
-    pub pose_dropout: f32,
-    /// The standardised control is multiplied by this (folded into the control scaler, so
-    /// the runtime needs nothing new). Below 1 it damps the many speech inputs of the first
-    /// RNN layer: with Adam, scaling an input by g scales that input's weight steps by g.
-    #[serde(default = "unit_gain")]
-    pub control_gain: f32,
-    /// Held-out (validation) file names, used when `DIR/heldout.txt` does not exist. `None`: the
-    /// last file alphabetically when there are at least two files; `Some(vec![])`: none.
-    pub heldout: Option<Vec<String>>,
-}
-
-impl Default for DatasetConfig {
-    fn default() -> Self {
-        DatasetConfig {
-            joints: stylegestures::motion::pose::GENEA_JOINTS
-                .iter()
-                .map(|s| s.to_string())
-                .collect(),
-            allow_missing_joints: false,
-            joint_map: Default::default(),
-            fps: 20,
-            sample_rate: 16000,
-            pad: PadMode::Reflect,
-            seqlen: 5,
-            lookahead: 20,
-            window: 120,
-            window_step: 60,
-            mirror: true,
-            pose_dropout: 0.4,
-            control_gain: 1.0,
-            heldout: None,
-        }
-    }
-}
-
-impl DatasetConfig {
-    /// Target frames per window: `window - seqlen - lookahead` (95 by default).
-    pub fn target_frames(&self) -> usize {
-        self.window
-            .saturating_sub(self.seqlen)
-            .saturating_sub(self.lookahead)
-    }
-
-    /// Conditioning length for pose dimension `d` and control dimension `c`:
-    /// `seqlen * d + (seqlen + 1 + lookahead) * c` (927 for 45 and 27).
-    pub fn cond_dim(&self, d: usize, c: usize) -> usize {
-        self.seqlen * d + (self.seqlen + 1 + self.lookahead) * c
-    }
-
-    /// The mel front-end configuration: the StyleGestures recipe at `sample_rate`, hop
-    /// `sample_rate / fps`.
-    pub fn mel_config(&self) -> Result<MelConfig> {
-        if self.fps == 0 || !self.sample_rate.is_multiple_of(self.fps) {
-            bail!(
-                "sample rate {} Hz is not a multiple of the frame rate {} fps",
-                self.sample_rate,
-                self.fps
-            );
-        }
-        let mut cfg = stylegestures_mel_config(self.sample_rate, self.pad)?;
-        cfg.hop = (self.sample_rate / self.fps) as usize;
-        Ok(cfg)
-    }
-
-    /// Checks the window geometry and the dropout rate.
-    pub fn validate(&self) -> Result<()> {
-        if self.fps == 0 {
-            bail!("frame rate must be positive");
-        }
-        if self.window_step == 0 {
-            bail!("window step must be positive");
-        }
-        if self.seqlen + self.lookahead >= self.window {
-            bail!(
-                "window of {} frames leaves no target frames with seqlen {} and lookahead {}",
-                self.window,
-                self.seqlen,
-                self.lookahead
-            );
-        }
-        if !(0.0..=1.0).contains(&self.pose_dropout) {
-            bail!("pose dropout {} is not in [0, 1]", self.pose_dropout);
-        }
-        if !(self.control_gain.is_finite() && self.control_gain > 0.0) {
-            bail!("control gain {} must be positive", self.control_gain);
-        }
-        Ok(())
-    }
-}
-
-fn unit_gain() -> f32 {
-    1.0
-}
-
-/// Per-feature standardisation: `standardised = (raw - mean) / std`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Scalers {
-    pub pose_mean: Vec<f32>,
-    pub pose_std: Vec<f32>,
-    pub control_mean: Vec<f32>,
-    pub control_std: Vec<f32>,
-}
 
 /// One file's aligned streams.
 #[derive(Clone, Debug, PartialEq)]
@@ -258,57 +126,6 @@ fn check_sequence(s: &Sequence, d: usize, c: usize) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// Mean and std (population, as sklearn's StandardScaler) of the columns of the matrices;
-/// std below [`STD_FLOOR`] becomes 1 and the column is listed.
-fn fit<'a>(mats: impl Iterator<Item = &'a [f32]>, dim: usize) -> (Vec<f32>, Vec<f32>, Vec<usize>) {
-    let mut n = 0usize;
-    let mut sum = vec![0f64; dim];
-    let mats: Vec<&[f32]> = mats.collect();
-    for m in &mats {
-        for row in m.chunks_exact(dim.max(1)) {
-            n += 1;
-            for (s, &v) in sum.iter_mut().zip(row) {
-                *s += v as f64;
-            }
-        }
-    }
-    let nf = n.max(1) as f64;
-    let mean: Vec<f64> = sum.iter().map(|s| s / nf).collect();
-    let mut ss = vec![0f64; dim];
-    for m in &mats {
-        for row in m.chunks_exact(dim.max(1)) {
-            for ((s, &v), &mu) in ss.iter_mut().zip(row).zip(&mean) {
-                let e = v as f64 - mu;
-                *s += e * e;
-            }
-        }
-    }
-    let mut constant = Vec::new();
-    let std: Vec<f32> = ss
-        .iter()
-        .enumerate()
-        .map(|(k, s)| {
-            let sd = (s / nf).sqrt();
-            if sd < STD_FLOOR || !sd.is_finite() {
-                constant.push(k);
-                1.0
-            } else {
-                sd as f32
-            }
-        })
-        .collect();
-    (mean.iter().map(|&m| m as f32).collect(), std, constant)
-}
-
-fn standardise(m: &mut [f32], mean: &[f32], std: &[f32]) {
-    let dim = mean.len().max(1);
-    for row in m.chunks_exact_mut(dim) {
-        for ((v, &mu), &sd) in row.iter_mut().zip(mean).zip(std) {
-            *v = ((*v as f64 - mu as f64) / sd as f64) as f32;
-        }
-    }
 }
 
 fn window_starts(frames: usize, window: usize, step: usize) -> impl Iterator<Item = usize> {
