@@ -469,4 +469,12 @@ fn cortex_m4f_emulated_matches_host_and_reference() {
         dsp.median_instructions(),
         4 * m8.arena_len()
     );
+    // The device's RAM budget (speed issue): the whole working memory of the int8 model that
+    // ran above, front end included, in 40 KB; the tables that stay constant are one
+    // quarter-wave cosine table (twiddles and window) plus the mel filters.
+    assert!(
+        4 * m8.arena_len() <= 40_000,
+        "arena {} bytes, over 40 KB",
+        4 * m8.arena_len()
+    );
 }

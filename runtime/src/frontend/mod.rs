@@ -6,11 +6,11 @@
 //!
 //! | region   | f32 values        | contents                                         |
 //! |----------|-------------------|--------------------------------------------------|
-//! | window   | `n_fft`           | periodic Hann window                             |
-//! | twiddles | `n_fft`           | `exp(-2πik/n_fft)`, `k < n_fft/2`, as (re, im)   |
+//! | cosines  | `n_fft/4 + 1`     | `cos(2πj/n_fft)`, `j <= n_fft/4`: the FFT's      |
+//! |          |                   | twiddles and the periodic Hann window            |
 //! | ring     | `n_fft + 1`       | the most recent input samples                    |
-//! | work     | `n_fft`           | windowed frame, then its half-size complex FFT   |
-//! | power    | `n_fft/2 + 1`     | `|STFT|^2` of one frame                          |
+//! | work     | `n_fft`           | windowed frame, its half-size complex FFT, then  |
+//! |          |                   | `|STFT|^2` of the frame in place                 |
 //! | ranges   | `2 * n_mels`      | per filter: first FFT bin and bin count (as f32) |
 //! | weights  | non-zero weights  | the filters' non-zero parts, filter after filter |
 //! | out      | `n_mels`          | the frame handed to the sink                     |
@@ -77,9 +77,9 @@ impl MelConfig {
         if self.sample_rate == 0 {
             return Err(Error::BadConfig("mel: sample_rate must be > 0"));
         }
-        if !self.n_fft.is_power_of_two() || self.n_fft < 2 || self.n_fft > MAX_N_FFT {
+        if !self.n_fft.is_power_of_two() || self.n_fft < 4 || self.n_fft > MAX_N_FFT {
             return Err(Error::BadConfig(
-                "mel: n_fft must be a power of two in 2..=2^20",
+                "mel: n_fft must be a power of two in 4..=2^20",
             ));
         }
         if self.hop == 0 {
@@ -130,18 +130,18 @@ mod ring;
 pub use mel::mel_filter_weight;
 use mel::{fill_filters, for_each_filter_range, MelPoints};
 use ring::{source_index, Ring};
-use stylegestures_kernels::fft::{fft, fill_twiddles, real_power};
+use stylegestures_kernels::fft::{
+    cos_at, cos_table_len, fft, fill_cos_table, power_at, real_power_in_place,
+};
 
 // ---------------------------------------------------------------------------------------
 // Arena layout.
 
 #[derive(Debug, Clone, Copy)]
 struct Layout {
-    window: usize,
-    twiddles: usize,
+    cosines: usize,
     ring: usize,
     work: usize,
-    power: usize,
     ranges: usize,
     weights: usize,
     out: usize,
@@ -161,11 +161,9 @@ impl Layout {
             return Err(Error::SizeOverflow);
         }
         Ok(Layout {
-            window: n,
-            twiddles: n,
+            cosines: cos_table_len(n),
             ring: n.checked_add(1).ok_or(Error::SizeOverflow)?,
             work: n,
-            power: cfg.n_bins(),
             ranges: cfg.n_mels.checked_mul(2).ok_or(Error::SizeOverflow)?,
             weights,
             out: cfg.n_mels,
@@ -174,11 +172,9 @@ impl Layout {
 
     fn total(&self) -> Result<usize> {
         let parts = [
-            self.window,
-            self.twiddles,
+            self.cosines,
             self.ring,
             self.work,
-            self.power,
             self.ranges,
             self.weights,
             self.out,
@@ -202,13 +198,11 @@ pub const MAX_SAMPLE: f32 = 1e6;
 /// Streaming log-mel front end over a caller-provided arena (see the module docs).
 pub struct MelFrontend<'a> {
     cfg: MelConfig,
-    window: &'a [f32],
-    twiddles: &'a [f32],
+    cosines: &'a [f32],
     ranges: &'a [f32],
     weights: &'a [f32],
     ring: Ring<'a>,
     work: &'a mut [f32],
-    power: &'a mut [f32],
     out: &'a mut [f32],
     log_floor: f32,
     next_frame: u64,
@@ -222,7 +216,7 @@ impl<'a> MelFrontend<'a> {
     }
 
     /// Lays the front end out in `arena` (at least [`MelFrontend::arena_len`] values)
-    /// and precomputes window, twiddles and filters.
+    /// and precomputes the cosine table and the filters.
     pub fn new(cfg: MelConfig, arena: &'a mut [f32]) -> Result<Self> {
         let lay = Layout::new(&cfg)?;
         let needed = lay.total()?;
@@ -233,28 +227,23 @@ impl<'a> MelFrontend<'a> {
             });
         }
         let mut rest = arena;
-        let window = take(&mut rest, lay.window);
-        let twiddles = take(&mut rest, lay.twiddles);
+        let cosines = take(&mut rest, lay.cosines);
         let ring = take(&mut rest, lay.ring);
         let work = take(&mut rest, lay.work);
-        let power = take(&mut rest, lay.power);
         let ranges = take(&mut rest, lay.ranges);
         let weights = take(&mut rest, lay.weights);
         let out = take(&mut rest, lay.out);
 
-        fill_window(window);
-        fill_twiddles(twiddles);
+        fill_cos_table(cosines);
         fill_filters(&cfg, ranges, weights);
         ring.fill(0.0);
         Ok(MelFrontend {
             cfg,
-            window,
-            twiddles,
+            cosines,
             ranges,
             weights,
             ring: Ring::new(ring),
             work,
-            power,
             out,
             log_floor: libm::logf(cfg.power_floor),
             next_frame: 0,
@@ -341,8 +330,8 @@ impl<'a> MelFrontend<'a> {
     /// once known (at finish), for the right-hand padding.
     fn emit(&mut self, end: Option<u64>, sink: &mut impl FnMut(&[f32])) {
         self.gather(self.next_frame, end.unwrap_or(self.ring.received));
-        fft(self.work, self.twiddles);
-        real_power(self.work, self.twiddles, self.power);
+        fft(self.work, self.cosines);
+        real_power_in_place(self.work, self.cosines);
         self.apply_filters();
         sink(self.out);
         self.next_frame += 1;
@@ -366,18 +355,20 @@ impl<'a> MelFrontend<'a> {
         for (k, x) in self.work[k_hi..].iter_mut().enumerate() {
             *x = padded(k_hi + k);
         }
-        for (x, w) in self.work.iter_mut().zip(self.window) {
-            *x *= w;
+        // The periodic Hann window (scipy's `get_window('hann', n, fftbins=True)`).
+        for (i, x) in self.work.iter_mut().enumerate() {
+            *x *= 0.5 - 0.5 * cos_at(self.cosines, i);
         }
     }
 
-    /// Mel power of each band from `power`, floored and logged into `out`.
+    /// Mel power of each band from the frame's power spectrum (in `work`), floored and logged
+    /// into `out`.
     fn apply_filters(&mut self) {
         let mut offset = 0;
         for (out, range) in self.out.iter_mut().zip(self.ranges.chunks_exact(2)) {
             let (start, len) = (range[0] as usize, range[1] as usize);
             let w = &self.weights[offset..offset + len];
-            let p = &self.power[start..start + len];
+            let p = (start..start + len).map(|k| power_at(self.work, k));
             offset += len;
             let mel: f32 = w.iter().zip(p).map(|(w, p)| w * p).sum();
             *out = if mel > self.cfg.power_floor {
@@ -386,14 +377,6 @@ impl<'a> MelFrontend<'a> {
                 self.log_floor
             };
         }
-    }
-}
-
-/// Periodic Hann window (scipy's `get_window('hann', n, fftbins=True)`).
-fn fill_window(w: &mut [f32]) {
-    let n = w.len() as f64;
-    for (i, x) in w.iter_mut().enumerate() {
-        *x = (0.5 - 0.5 * libm::cos(2.0 * core::f64::consts::PI * i as f64 / n)) as f32;
     }
 }
 
@@ -486,11 +469,14 @@ mod tests {
             (&[4, 16], &[3, 16], &[0, 5, 40])
         } else {
             (
-                &[2, 4, 8, 16, 32, 64],
+                &[4, 8, 16, 32, 64],
                 &[1, 3, 16, 50, 70],
                 &[0, 1, 2, 3, 5, 17, 40, 100, 150],
             )
         };
+        // The quarter-wave cosine table needs n_fft >= 4: 2 is refused.
+        let mut arena = [0f32; 64];
+        assert!(MelFrontend::new(cfg(2, 1, PadMode::Constant), &mut arena).is_err());
         for pad in [PadMode::Constant, PadMode::Reflect] {
             for &n_fft in ffts {
                 for &hop in hops {
