@@ -74,6 +74,14 @@ enum Command {
         /// OUT.gif, as `render` does.
         #[arg(long, requires = "speech")]
         render: Option<PathBuf>,
+        /// Gesture style of a model with a style channel (`inspect` shows it): a quantile of
+        /// its training values such as 0.85q, or a value in the feature's units.
+        /// Default: the training mean.
+        #[arg(long, requires = "speech", value_parser = clap::value_parser!(synthesis::StyleInput))]
+        style: Option<synthesis::StyleInput>,
+        /// A style value per output frame (a .npy of N or N x 1 values, N the number of poses).
+        #[arg(long, requires = "speech", conflicts_with = "style")]
+        style_curve: Option<PathBuf>,
     },
     /// Live synthesis: raw PCM (s16le mono) on stdin, one pose per 50 ms on stdout as soon as
     /// it is made (`arecord -f S16_LE -r 16000 -c 1 | stylegestures stream`).
@@ -264,6 +272,8 @@ fn run(cli: Cli) -> Result<()> {
             z_npy,
             raw_out,
             render,
+            style,
+            style_curve,
         } => {
             let bytes = synthesis::load_model_bytes(model.as_deref())?;
             let m = synthesis::model(&bytes)?;
@@ -280,12 +290,38 @@ fn run(cli: Cli) -> Result<()> {
                 if output.is_none() && raw_out.is_none() {
                     bail!("give an output file with -o OUT.bvh (or --raw-out P.npy)");
                 }
+                let style = match (&style, &style_curve) {
+                    (Some(s), _) => Some(s.clone()),
+                    (None, Some(path)) => {
+                        let curve = npyio::read_npy(path)?;
+                        let column = matches!(curve.shape.as_slice(), [_] | [_, 1]);
+                        if !column {
+                            bail!(
+                                "{}: a style curve is N or N x 1 values (got shape {:?})",
+                                path.display(),
+                                curve.shape
+                            );
+                        }
+                        if !curve.data.iter().all(|v| v.is_finite()) {
+                            bail!("{}: the style curve holds NaN or infinity", path.display());
+                        }
+                        Some(synthesis::StyleInput::Curve(curve.data))
+                    }
+                    (None, None) => None,
+                };
+                if style.is_some() && m.style().is_none() {
+                    bail!(
+                        "--style: {} has no style channel (train it with style = \"height\", \"velocity\" or \"radius\")",
+                        model.as_deref().map_or("the bundled model".to_string(), |p| p.display().to_string())
+                    );
+                }
                 let bar = stylegestures::io::progress::bar(0, "synthesising");
                 let poses = synthesis::synth_wav_progress(
                     &m,
                     speech,
                     seed,
                     temperature,
+                    style.as_ref(),
                     &mut |done, all| {
                         bar.set_length(all as u64);
                         bar.set_position(done as u64);

@@ -158,15 +158,17 @@ fn non_finite_weights_are_refused() {
 
 /// The blob re-encoded with a default temperature of `t` (bypassing the encoder's check).
 fn with_temperature_bytes(t: f32) -> Vec<u8> {
-    // Version 2's section ends the body: the temperature (f32, 4 bytes), then the coupling
-    // scale (the sigmoid: one varint byte, 0), then the CRC.
+    // Version 2's section: the temperature (f32, 4 bytes), then the coupling scale (the
+    // sigmoid: one varint byte, 0); then version 3's: no style channel (None: one byte, 0);
+    // then the CRC.
     let mut m = blob();
+    assert_eq!(m[m.len() - 5], 0, "the fixture has no style channel");
     assert_eq!(
-        m[m.len() - 5],
+        m[m.len() - 6],
         0,
         "the fixture's coupling scale is the sigmoid"
     );
-    let at = m.len() - 9;
+    let at = m.len() - 10;
     m[at..at + 4].copy_from_slice(&t.to_le_bytes());
     fix_crc(&mut m);
     m
@@ -179,11 +181,36 @@ fn version_1_blobs_still_load_with_temperature_1() {
     decoded.synthesis.temperature = 0.4;
     decoded.version = 1;
     let v1 = decoded.to_vec().unwrap();
-    assert_eq!(v1.len(), b.len() - 5, "version 1 has no version-2 section");
+    assert_eq!(
+        v1.len(),
+        b.len() - 6,
+        "version 1 has no version-2 or version-3 section"
+    );
     let back = Blob::from_bytes(&v1).unwrap();
     assert_eq!(back.version, 1);
     assert_eq!(back.synthesis.temperature, 1.0);
     assert_eq!(Model::from_bytes(&v1).unwrap().default_temperature(), 1.0);
+}
+
+#[test]
+fn version_2_blobs_still_load_without_a_style_channel() {
+    let b = blob();
+    let mut decoded = Blob::from_bytes(&b).unwrap();
+    decoded.version = 2;
+    let v2 = decoded.to_vec().unwrap();
+    assert_eq!(v2.len(), b.len() - 1, "version 2 has no version-3 section");
+    let back = Blob::from_bytes(&v2).unwrap();
+    assert_eq!((back.version, back.style), (2, None));
+    // A version-2 blob cannot claim a style channel.
+    let mut styled = back.clone();
+    styled.style = Some(stylegestures_weights::StyleChannel {
+        kind: stylegestures_weights::StyleKind::Height,
+        quantiles: None,
+    });
+    assert_eq!(
+        styled.to_vec().unwrap_err(),
+        Error::BadStyle("a blob before version 3 cannot hold a style channel")
+    );
 }
 
 #[test]

@@ -143,6 +143,11 @@ impl<'a> Model<'a> {
         self.blob.synthesis.temperature
     }
 
+    /// The gesture-style channel (the control's last feature), if the model has one.
+    pub fn style(&self) -> Option<stylegestures_weights::StyleChannel> {
+        self.blob.style
+    }
+
     /// Bytes of weight data read per frame.
     pub fn weight_bytes(&self) -> usize {
         self.blob.weight_bytes()

@@ -40,6 +40,8 @@ struct Core<'m, 'a> {
     rng: Pcg32,
     seed: u64,
     temperature: f32,
+    /// The style channel's value, standardised (0, the training mean, until set).
+    style: f32,
     controls_in: u64,
     poses_out: u64,
 }
@@ -224,6 +226,7 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
             rng: Pcg32::new(seed),
             seed,
             temperature: model.default_temperature(),
+            style: 0.0,
             controls_in: 0,
             poses_out: 0,
         };
@@ -248,6 +251,52 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
     /// The sampling temperature in use.
     pub fn temperature(&self) -> f32 {
         self.core.temperature
+    }
+
+    /// Sets the gesture style of a model with a style channel ([`Model::style`]), in the
+    /// feature's own units (for example hand height in BVH units), for every frame made from
+    /// PCM from now on; until set, the training mean. Kept across [`reset`](Self::reset).
+    pub fn set_style(&mut self, value: f32) -> Result<()> {
+        let i = self.style_index()?;
+        if !value.is_finite() {
+            return Err(Error::NonFinite);
+        }
+        let sc = &self.core.model.blob().scalers;
+        let s = (value - vector_at(&sc.control_mean, i)) / vector_at(&sc.control_std, i);
+        if !s.is_finite() {
+            return Err(Error::NonFinite);
+        }
+        self.core.style = s;
+        Ok(())
+    }
+
+    /// [`set_style`](Self::set_style) at quantile `q` (0 to 1) of the training values,
+    /// interpolated linearly between the 5% steps the blob records.
+    pub fn set_style_quantile(&mut self, q: f32) -> Result<()> {
+        self.style_index()?;
+        let Some(table) = self.core.model.style().and_then(|s| s.quantiles) else {
+            return Err(Error::BadConfig(
+                "the model records no style quantiles: give a style value",
+            ));
+        };
+        if !(0.0..=1.0).contains(&q) {
+            return Err(Error::BadConfig("a style quantile must be in 0..=1"));
+        }
+        let steps = (table.len() - 1) as f32;
+        let x = q * steps;
+        // x is in 0..=steps, so the index is within the table.
+        let i = (x as usize).min(table.len() - 2);
+        let frac = x - i as f32;
+        let (lo, hi) = (vector_at_array(&table, i), vector_at_array(&table, i + 1));
+        self.set_style(lo + (hi - lo) * frac)
+    }
+
+    /// Where the style value goes in a control frame, if the model has a style channel.
+    fn style_index(&self) -> Result<usize> {
+        if self.core.model.style().is_none() {
+            return Err(Error::BadConfig("the model has no style channel"));
+        }
+        Ok(self.core.model.mel_config().n_mels)
     }
 
     /// Starts over: zero RNN states and windows, the PRNG re-seeded with the same seed.
@@ -388,6 +437,9 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
             for (i, c) in self.core.control.iter_mut().enumerate() {
                 *c = vector_at(&silence, i);
             }
+            // Silence padding keeps the style: it is what the speaker is, not what is said.
+            let n_mels = self.core.model.mel_config().n_mels;
+            Self::put_style(&mut self.core, n_mels);
             Self::push_own_control(&mut self.core, sink)?;
         }
         Ok(())
@@ -406,7 +458,8 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
     }
 
     fn check_audio_model(&self) -> Result<()> {
-        if self.core.model.mel_config().n_mels != self.core.sizes.control {
+        let style = usize::from(self.core.model.style().is_some());
+        if self.core.model.mel_config().n_mels + style != self.core.sizes.control {
             return Err(Error::BadConfig(
                 "model has extra control features; push control frames",
             ));
@@ -424,6 +477,22 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
         for (i, (c, m)) in core.control.iter_mut().zip(mel).enumerate() {
             *c = (m - vector_at(&sc.control_mean, i)) / vector_at(&sc.control_std, i);
         }
+        Self::put_style(core, mel.len());
         Self::push_own_control(core, sink)
     }
+
+    /// Writes the style value after the `n_mels` bands of the control frame (if the model
+    /// has a style channel, the frame's last value).
+    fn put_style(core: &mut Core<'m, 'a>, n_mels: usize) {
+        if core.model.style().is_some() {
+            if let Some(c) = core.control.get_mut(n_mels) {
+                *c = core.style;
+            }
+        }
+    }
+}
+
+/// `table[i]`, or 0 out of range (never reached: callers index within the table).
+fn vector_at_array(table: &[f32], i: usize) -> f32 {
+    table.get(i).copied().unwrap_or(0.0)
 }

@@ -36,8 +36,13 @@ impl Preset {
 /// A flow of the preset's shape with random weights (PyTorch's LSTM initialisation,
 /// uniform in +-1/sqrt(H); small random 1x1 maps and coupling outputs).
 pub fn random_flow(preset: Preset, seed: u64) -> FlowParams {
+    random_flow_with_control(preset, 27, seed)
+}
+
+/// [`random_flow`] with `control_dim` control features (28: the mel bands and a style).
+pub fn random_flow_with_control(preset: Preset, control_dim: usize, seed: u64) -> FlowParams {
     let (k, hidden) = preset.size();
-    let (pose_dim, control_dim, seqlen, lookahead) = (45, 27, 5, 20);
+    let (pose_dim, seqlen, lookahead) = (45, 5, 20);
     let mut rng = Pcg32::new(seed);
     let mut uniform = |n: usize, bound: f32| -> Vec<f32> {
         (0..n)

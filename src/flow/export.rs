@@ -29,6 +29,8 @@ pub struct BlobMeta {
     pub notes: String,
     /// The temperature synthesis uses by default (the blob's [`sw::SynthesisDefaults`]).
     pub default_temperature: f32,
+    /// The gesture-style channel, the last control feature, if the model has one.
+    pub style: Option<sw::StyleChannel>,
 }
 
 /// The BVH skeleton a blob carries (see [`sw::Skeleton`]).
@@ -70,6 +72,7 @@ impl BlobMeta {
             skeleton: None,
             notes: String::new(),
             default_temperature: sw::SynthesisDefaults::default().temperature,
+            style: None,
         }
     }
 
@@ -297,6 +300,7 @@ pub fn build_blob(p: &FlowParams, meta: &BlobMeta, quant: Quant) -> Result<Vec<u
             temperature: meta.default_temperature,
         },
         coupling: p.coupling,
+        style: meta.style,
     };
     Ok(blob.to_vec()?)
 }

@@ -48,6 +48,15 @@ pub fn describe(model: &Model<'_>) -> serde_json::Value {
             stylegestures_weights::CouplingScale::Sigmoid => "sigmoid(h + 2) + 1e-6 (the reference's)".to_string(),
             stylegestures_weights::CouplingScale::Exp { bound } => format!("exp({bound} tanh(h / {bound}))"),
         },
+        "style": b.style.map(|st| json!({
+            "kind": match st.kind {
+                stylegestures_weights::StyleKind::Height => "height",
+                stylegestures_weights::StyleKind::Velocity => "velocity",
+                stylegestures_weights::StyleKind::Radius => "radius",
+                stylegestures_weights::StyleKind::Unknown => "unknown (imported)",
+            },
+            "quantiles": st.quantiles.map(|q| q.to_vec()),
+        })),
         "features": {
             "fps": f.fps,
             "sample_rate": f.sample_rate,
@@ -102,6 +111,23 @@ pub fn describe_text(model: &Model<'_>) -> String {
     ] {
         line(&mut out, k, &v[k]);
     }
+    let style = &v["style"];
+    let style_text = if style.is_null() {
+        "none (synth --style needs a model trained with one)".to_string()
+    } else {
+        let q = |i: usize| style["quantiles"][i].as_f64();
+        match (q(3), q(10), q(17)) {
+            (Some(a), Some(b), Some(c)) => format!(
+                "{}, training values at 15% {a:.4}, 50% {b:.4}, 85% {c:.4} (synth --style 0.85q)",
+                style["kind"].as_str().unwrap_or("?")
+            ),
+            _ => format!(
+                "{}, no training quantiles recorded (synth --style VALUE)",
+                style["kind"].as_str().unwrap_or("?")
+            ),
+        }
+    };
+    out.push_str(&format!("{:<24} {style_text}\n", "style"));
     for (k, val) in v["features"].as_object().into_iter().flatten() {
         line(&mut out, &format!("features.{k}"), val);
     }

@@ -65,18 +65,50 @@ pub fn with_synthesizer<T>(
     f(&mut synth)
 }
 
+/// The gesture style to synthesise with, for a model with a style channel.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StyleInput {
+    /// A value in the feature's own units, for every frame.
+    Value(f32),
+    /// A quantile (0 to 1) of the training values, for every frame.
+    Quantile(f32),
+    /// One value per output frame (the feature's units).
+    Curve(Vec<f32>),
+}
+
+impl std::str::FromStr for StyleInput {
+    type Err = String;
+
+    /// `0.85q` (a quantile) or a plain number (a value).
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let parse = |t: &str| t.trim().parse::<f32>().ok().filter(|v| v.is_finite());
+        if let Some(q) = s.strip_suffix(['q', 'Q']) {
+            match parse(q) {
+                Some(q) if (0.0..=1.0).contains(&q) => Ok(StyleInput::Quantile(q)),
+                _ => Err(format!("'{s}': a quantile is 0q to 1q, such as 0.85q")),
+            }
+        } else {
+            parse(s).map(StyleInput::Value).ok_or_else(|| {
+                format!("'{s}': give a number (the style value) or a quantile such as 0.85q")
+            })
+        }
+    }
+}
+
 /// Synthesises from audio: resampled to the model's rate, then PCM through the runtime's
 /// front end in 50 ms chunks, and finished so the last second is not lost.
 pub fn synth_audio(model: &Model<'_>, audio: &Audio, seed: u64, temperature: f32) -> Result<Poses> {
-    synth_audio_progress(model, audio, seed, temperature, &mut |_, _| {})
+    synth_audio_progress(model, audio, seed, temperature, None, &mut |_, _| {})
 }
 
-/// [`synth_audio`], calling `progress(samples done, samples in all)` after each 50 ms chunk.
+/// [`synth_audio`] with a style (`None`: the model's training mean, if it has a style
+/// channel), calling `progress(samples done, samples in all)` after each 50 ms chunk.
 pub fn synth_audio_progress(
     model: &Model<'_>,
     audio: &Audio,
     seed: u64,
     temperature: f32,
+    style: Option<&StyleInput>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Poses> {
     let rate = model.mel_config().sample_rate;
@@ -90,9 +122,31 @@ pub fn synth_audio_progress(
         standardised: Vec::new(),
         features: Vec::new(),
     };
+    let chunk = model.mel_config().hop.max(1);
+    if let Some(StyleInput::Curve(curve)) = style {
+        let frames = samples.len() / chunk + 1;
+        if curve.len() != frames {
+            bail!(
+                "the style curve has {} values; the speech makes {frames} frames (one per {} ms)",
+                curve.len(),
+                1000 * chunk / rate as usize
+            );
+        }
+    }
+    let runtime = |e: stylegestures_runtime::Error| anyhow::anyhow!("{e}");
     with_synthesizer(model, seed, temperature, |synth| {
-        let chunk = (rate as usize / 20).max(1);
+        match style {
+            Some(StyleInput::Value(v)) => synth.set_style(*v).map_err(runtime)?,
+            Some(StyleInput::Quantile(q)) => synth.set_style_quantile(*q).map_err(runtime)?,
+            _ => {}
+        }
         for (i, c) in samples.chunks(chunk).enumerate() {
+            // A chunk of one hop makes at most one frame: give it its value of the curve
+            // (the frames made at `finish`, the last ~60 ms, keep the last value set).
+            if let Some(StyleInput::Curve(curve)) = style {
+                let f = (synth.controls_received() as usize).min(curve.len() - 1);
+                synth.set_style(curve[f]).map_err(runtime)?;
+            }
             synth
                 .push_pcm(c, &mut |p| out.collect(p))
                 .map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -107,19 +161,20 @@ pub fn synth_audio_progress(
 
 /// Reads a WAV and synthesises from it.
 pub fn synth_wav(model: &Model<'_>, wav: &Path, seed: u64, temperature: f32) -> Result<Poses> {
-    synth_wav_progress(model, wav, seed, temperature, &mut |_, _| {})
+    synth_wav_progress(model, wav, seed, temperature, None, &mut |_, _| {})
 }
 
-/// [`synth_wav`] with [`synth_audio_progress`]'s callback.
+/// [`synth_wav`] with [`synth_audio_progress`]'s style and callback.
 pub fn synth_wav_progress(
     model: &Model<'_>,
     wav: &Path,
     seed: u64,
     temperature: f32,
+    style: Option<&StyleInput>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Poses> {
     let audio = read_wav(wav)?;
-    synth_audio_progress(model, &audio, seed, temperature, progress)
+    synth_audio_progress(model, &audio, seed, temperature, style, progress)
         .with_context(|| format!("{}: synthesis failed", wav.display()))
 }
 

@@ -183,6 +183,13 @@ pub fn import_torch(checkpoint: &Path, opts: &ImportOptions) -> Result<Vec<u8>> 
         "imported from {}",
         checkpoint.file_name().unwrap_or_default().to_string_lossy()
     )];
+    if let Some(style) = style_of_import(flow.control_dim, meta.n_mels as usize) {
+        meta.style = Some(style);
+        notes.push(
+            "control has a style value after the mel bands (which style is not recorded in the checkpoint): synth --style VALUE"
+                .into(),
+        );
+    }
     match &opts.scalers {
         Some(p) => read_scalers(p, &mut meta)?,
         None => notes.push(
@@ -208,4 +215,34 @@ pub fn import_torch(checkpoint: &Path, opts: &ImportOptions) -> Result<Vec<u8>> 
     }
     meta.notes = notes.join("; ");
     build_blob(&flow, &meta, opts.quant)
+}
+
+/// An original checkpoint with one control feature more than the mel bands is a style model
+/// (StyleGestures' MG-H/V/R runs, C = 28): its last control feature is the style value.
+/// Which style, and its training quantiles, the checkpoint does not say.
+pub fn style_of_import(
+    control_dim: usize,
+    n_mels: usize,
+) -> Option<stylegestures_weights::StyleChannel> {
+    (control_dim == n_mels + 1).then_some(stylegestures_weights::StyleChannel {
+        kind: stylegestures_weights::StyleKind::Unknown,
+        quantiles: None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::style_of_import;
+
+    #[test]
+    fn one_control_feature_beyond_the_bands_is_a_style_value() {
+        assert!(style_of_import(27, 27).is_none());
+        let s = style_of_import(28, 27).unwrap();
+        assert_eq!(s.kind, stylegestures_weights::StyleKind::Unknown);
+        assert!(s.quantiles.is_none());
+        assert!(
+            style_of_import(30, 27).is_none(),
+            "other extra features are not a style"
+        );
+    }
 }

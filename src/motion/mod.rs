@@ -11,4 +11,5 @@ pub mod render;
 pub mod resample;
 pub mod rotation;
 pub mod stats;
+pub mod style;
 pub mod view;

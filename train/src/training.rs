@@ -75,12 +75,17 @@ pub struct RunData {
     pub constant_frame: Vec<f32>,
     pub heldout: Vec<String>,
     pub zero_control: bool,
+    /// The style channel's training quantiles (0%, 5%, ..., 100%), with `dataset.style`.
+    #[serde(default)]
+    pub style_quantiles: Option<Vec<f32>>,
 }
 
 /// The standardised control of silence: the mean of the quietest 5% of training frames
-/// (real and demo recordings have a noise floor, so digital silence would be out of range).
+/// (real and demo recordings have a noise floor, so digital silence would be out of range),
+/// quietest by the mel bands (a style channel, last, does not count; synthesis sets it).
 fn silence_frame(ds: &Dataset) -> Vec<f32> {
     let c = ds.control_dim();
+    let bands = c - usize::from(ds.config.style.is_some());
     let mut frames: Vec<&[f32]> = ds
         .train
         .iter()
@@ -89,7 +94,8 @@ fn silence_frame(ds: &Dataset) -> Vec<f32> {
     if frames.is_empty() {
         return vec![0.0; c];
     }
-    frames.sort_by(|a, b| a.iter().sum::<f32>().total_cmp(&b.iter().sum::<f32>()));
+    let loudness = |f: &[f32]| f[..bands].iter().sum::<f32>();
+    frames.sort_by(|a, b| loudness(a).total_cmp(&loudness(b)));
     let n = (frames.len() / 20).max(1);
     (0..c)
         .map(|j| frames[..n].iter().map(|f| f[j]).sum::<f32>() / n as f32)
@@ -114,6 +120,7 @@ impl RunData {
                 .map(|s| s.name.clone())
                 .collect(),
             zero_control,
+            style_quantiles: ds.style_quantiles.map(|q| q.to_vec()),
         }
     }
 
@@ -149,6 +156,21 @@ impl RunData {
                 frame_time: 1.0 / self.dataset.fps as f32,
                 constant_frame: self.constant_frame.clone(),
                 pose_joints: self.pose_joints.clone(),
+            });
+        }
+        if let Some(style) = self.dataset.style {
+            let quantiles = match &self.style_quantiles {
+                Some(q) => Some(
+                    <[f32; stylegestures_weights::STYLE_QUANTILES]>::try_from(q.as_slice())
+                        .map_err(|_| {
+                            anyhow::anyhow!("data.json: style_quantiles must hold 21 values")
+                        })?,
+                ),
+                None => None,
+            };
+            meta.style = Some(stylegestures_weights::StyleChannel {
+                kind: style.kind(),
+                quantiles,
             });
         }
         meta.notes = format!(
@@ -246,6 +268,7 @@ pub fn run_training(
         control_gain: cfg.control_gain as f32,
         joint_map: cfg.joint_map.clone(),
         allow_missing_joints: cfg.allow_missing_joints,
+        style: cfg.style,
         ..DatasetConfig::default()
     };
     let ds = Dataset::load(data_dir, &ds_cfg)?;

@@ -329,3 +329,55 @@ fn every_lookahead_from_0_to_20_trains_exports_and_synthesises() {
         assert!(poses.features.iter().all(|v| v.is_finite()));
     }
 }
+
+/// `style = "height"` trains a model whose control has the style channel after the mel
+/// bands; the blob records it with the training quantiles, and synthesis follows the value.
+#[test]
+fn a_style_model_trains_exports_and_is_steered() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("demo");
+    run_ok(exe().arg("make-demo-data").arg(&data).args([
+        "--files",
+        "3",
+        "--seconds",
+        "9",
+        "--procedural",
+    ]));
+    let cfg = dir.path().join("style.toml");
+    std::fs::write(
+        &cfg,
+        "k = 1\nhidden = 4\nbatch_size = 2\nsteps = 2\nstyle = \"height\"\nlog_every = 1\nval_every = 2\nprogress = false\n",
+    )
+    .unwrap();
+    let run = dir.path().join("run");
+    run_ok(&mut train_cmd(&data, &run, &cfg));
+    let blob = dir.path().join("style.sgw");
+    run_ok(exe().arg("export").arg(&run).arg("-o").arg(&blob));
+    let bytes = std::fs::read(&blob).unwrap();
+    let model = stylegestures::flow::synthesis::model(&bytes).unwrap();
+    assert_eq!(model.sizes().control, 28, "27 mel bands and the style");
+    let style = model.style().expect("the blob records the style channel");
+    assert_eq!(style.kind, stylegestures_weights::StyleKind::Height);
+    let q = style.quantiles.expect("and the training quantiles");
+    assert!(q.windows(2).all(|w| w[0] <= w[1]) && q[20] > q[0], "{q:?}");
+    // The demo speaker's right hand moves up and down: its height spreads.
+    let wav = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../examples/speech.wav"
+    ));
+    let audio = stylegestures::audio::read_wav(wav).unwrap();
+    let synth = |q: f32| {
+        let s = stylegestures::flow::synthesis::StyleInput::Quantile(q);
+        stylegestures::flow::synthesis::synth_audio_progress(
+            &model,
+            &audio,
+            0,
+            1.0,
+            Some(&s),
+            &mut |_, _| {},
+        )
+        .unwrap()
+        .features
+    };
+    assert_ne!(synth(0.15), synth(0.85), "the style value reaches the flow");
+}

@@ -30,6 +30,8 @@ pub enum Error {
     BadSkeleton(&'static str),
     /// The synthesis defaults (version 2) are out of range.
     BadSynthesisDefaults(&'static str),
+    /// The style channel does not fit the control or its quantiles are not usable.
+    BadStyle(&'static str),
 }
 
 impl From<crate::size::SizeOverflow> for Error {
@@ -65,6 +67,7 @@ impl fmt::Display for Error {
             Error::BadFeatures(what) => write!(f, "bad feature description: {what}"),
             Error::BadSkeleton(what) => write!(f, "bad skeleton: {what}"),
             Error::BadSynthesisDefaults(what) => write!(f, "bad synthesis defaults: {what}"),
+            Error::BadStyle(what) => write!(f, "bad style channel: {what}"),
         }
     }
 }

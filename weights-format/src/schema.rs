@@ -1,7 +1,8 @@
 //! The blob's structure. Field order is the wire order (postcard); any change to it is a
 //! new [`FORMAT_VERSION`]. A version adds sections after the last one, so that a reader of
 //! version N also reads every older version: version 1 ends with [`Blob::notes`]; version 2
-//! appends [`SynthesisDefaults`] and the [`CouplingScale`].
+//! appends [`SynthesisDefaults`] and the [`CouplingScale`]; version 3 the optional
+//! [`StyleChannel`].
 
 use crate::{crc32, Error, Result, Tensor};
 use serde::{Deserialize, Serialize};
@@ -9,7 +10,7 @@ use serde::{Deserialize, Serialize};
 /// First four bytes of every blob.
 pub const MAGIC: [u8; 4] = *b"SGW\x01";
 /// The format version this build writes; it reads this one and every older one.
-pub const FORMAT_VERSION: u16 = 2;
+pub const FORMAT_VERSION: u16 = 3;
 /// The oldest format version this build reads.
 pub const OLDEST_FORMAT_VERSION: u16 = 1;
 /// Most flow steps a blob may hold (the GENEA entry has 16).
@@ -198,6 +199,31 @@ pub enum CouplingScale {
     Exp { bound: f32 },
 }
 
+/// What a style control channel measures (StyleGestures' MG-H, MG-V, MG-R: hand height,
+/// hand speed, hands' distance from the body's vertical axis, each a 4 s moving mean).
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StyleKind {
+    Height,
+    Velocity,
+    Radius,
+    /// Imported from an original checkpoint: which one is not recorded there.
+    Unknown,
+}
+
+/// Quantile levels a [`StyleChannel`] records: 0%, 5%, ..., 100%.
+pub const STYLE_QUANTILES: usize = 21;
+
+/// A gesture-style value appended to every control frame, after the mel bands (format
+/// version 3; older blobs read as `None`). The runtime fills it with the value the caller
+/// sets, standardised with the last control scaler.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct StyleChannel {
+    pub kind: StyleKind,
+    /// The training values' quantiles at 0%, 5%, ..., 100%, in the feature's own units,
+    /// finite and non-decreasing; `None` where unknown (imported models).
+    pub quantiles: Option<[f32; STYLE_QUANTILES]>,
+}
+
 /// The largest bound of [`CouplingScale::Exp`].
 pub const MAX_COUPLING_BOUND: f32 = 10.0;
 
@@ -233,6 +259,9 @@ pub struct Blob<'a> {
     pub synthesis: SynthesisDefaults,
     #[serde(skip)]
     pub coupling: CouplingScale,
+    /// Version 3's section: the style channel, if the control has one.
+    #[serde(skip)]
+    pub style: Option<StyleChannel>,
 }
 
 impl<'a> Blob<'a> {
@@ -270,6 +299,12 @@ impl<'a> Blob<'a> {
             blob.coupling = coupling;
             rest = after;
         }
+        if blob.version >= 3 {
+            let (style, after) = postcard::take_from_bytes::<Option<StyleChannel>>(rest)
+                .map_err(|_| Error::Decode)?;
+            blob.style = style;
+            rest = after;
+        }
         if !rest.is_empty() {
             return Err(Error::TrailingBytes);
         }
@@ -285,6 +320,10 @@ impl<'a> Blob<'a> {
         if self.version >= 2 {
             let section = postcard::to_allocvec(&(self.synthesis, self.coupling))
                 .map_err(|_| Error::Encode)?;
+            out.extend_from_slice(&section);
+        }
+        if self.version >= 3 {
+            let section = postcard::to_allocvec(&self.style).map_err(|_| Error::Encode)?;
             out.extend_from_slice(&section);
         }
         let crc = crc32(&out);

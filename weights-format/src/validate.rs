@@ -201,6 +201,26 @@ impl Blob<'_> {
         }
         let s = ModelSizes::from_dims(&self.dims)?;
         validate_features(&self.features, &s)?;
+        if let Some(style) = &self.style {
+            if self.version < 3 {
+                return Err(Error::BadStyle(
+                    "a blob before version 3 cannot hold a style channel",
+                ));
+            }
+            // The style value is the one control channel after the mel bands.
+            if s.control != self.features.n_mels as usize + 1 {
+                return Err(Error::BadStyle(
+                    "a style channel needs control_dim = n_mels + 1",
+                ));
+            }
+            if let Some(q) = &style.quantiles {
+                if !q.iter().all(|v| v.is_finite()) || q.windows(2).any(|w| w[0] > w[1]) {
+                    return Err(Error::BadStyle(
+                        "quantiles must be finite and non-decreasing",
+                    ));
+                }
+            }
+        }
         let sc = &self.scalers;
         vector(&sc.pose_mean, s.pose, "pose_mean must be [D]")?;
         vector(&sc.pose_std, s.pose, "pose_std must be [D]")?;

@@ -19,6 +19,10 @@ pub struct DatasetConfig {
     /// the name in the files -> the name in `joints` (see `Bvh::rename_joints`).
     #[serde(default)]
     pub joint_map: std::collections::BTreeMap<String, String>,
+    /// A gesture-style feature appended to the control after the mel bands (C = bands + 1),
+    /// computed from each file's motion (see `stylegestures::motion::style`).
+    #[serde(default)]
+    pub style: Option<stylegestures::motion::style::Style>,
     /// Frame rate of both streams (20). BVHs at other rates are brought to it: every k-th
     /// frame for an integer ratio, else resampled (`stylegestures::motion::resample`).
     pub fps: u32,
@@ -58,6 +62,7 @@ impl Default for DatasetConfig {
                 .collect(),
             allow_missing_joints: false,
             joint_map: Default::default(),
+            style: None,
             fps: 20,
             sample_rate: 16000,
             pad: PadMode::Reflect,

@@ -80,6 +80,8 @@ struct Loaded {
     pose: Vec<f32>,
     mirrored: Option<Vec<f32>>,
     control: Vec<f32>,
+    /// The mirrored copy's control where it differs (a style channel of its own motion).
+    mirrored_control: Option<Vec<f32>>,
     frames: usize,
 }
 
@@ -120,13 +122,25 @@ fn load_pair(
     pose::hip_centric(&mut motion);
     let to_f32 = |v: Vec<f64>| v.into_iter().map(|x| x as f32).collect::<Vec<f32>>();
     let feats = to_f32(pose::bvh_to_features(&motion, &layout).with_context(ctx)?);
-    let mirrored = if mirror {
-        let m = pose::mirror(&motion).with_context(ctx)?;
-        Some(to_f32(
-            pose::bvh_to_features(&m, &layout).with_context(ctx)?,
-        ))
+    let mirrored_motion = if mirror {
+        Some(pose::mirror(&motion).with_context(ctx)?)
     } else {
         None
+    };
+    let mirrored = match &mirrored_motion {
+        Some(m) => Some(to_f32(pose::bvh_to_features(m, &layout).with_context(ctx)?)),
+        None => None,
+    };
+    let style_of = |m: &Bvh| -> Result<Option<Vec<f64>>> {
+        cfg.style
+            .map(|s| stylegestures::motion::style::style_feature(m, s))
+            .transpose()
+            .with_context(ctx)
+    };
+    let style = style_of(&motion)?;
+    let mirrored_style = match &mirrored_motion {
+        Some(m) => style_of(m)?,
+        None => None,
     };
     let audio = read_wav(wav_path)?;
     let control = log_mel(&audio, mel).with_context(|| {
@@ -135,16 +149,30 @@ fn load_pair(
             wav_path.display()
         )
     })?;
-    let (d, c) = (layout.dim(), mel.n_mels);
-    let frames = motion.frames().min(control.len() / c.max(1));
+    let (d, bands) = (layout.dim(), mel.n_mels);
+    let frames = motion.frames().min(control.len() / bands.max(1));
     let cut = |mut v: Vec<f32>, dim: usize| {
         v.truncate(frames * dim);
         v
     };
+    let control = cut(control, bands);
+    // A style channel goes after the mel bands of every frame.
+    let with_style = |style: &[f64]| -> Vec<f32> {
+        control
+            .chunks_exact(bands)
+            .zip(style)
+            .flat_map(|(mel, &s)| mel.iter().copied().chain([s as f32]))
+            .collect()
+    };
+    let (control, mirrored_control) = match (&style, &mirrored_style) {
+        (Some(s), m) => (with_style(s), m.as_deref().map(with_style)),
+        (None, _) => (control, None),
+    };
     Ok(Loaded {
         pose: cut(feats, d),
         mirrored: mirrored.map(|m| cut(m, d)),
-        control: cut(control, c),
+        control,
+        mirrored_control,
         frames,
         layout,
         motion,
@@ -265,8 +293,10 @@ impl Dataset {
                 }
                 match l.mirrored {
                     Some(m) => {
-                        train.push(seq(l.pose, false, l.control.clone()));
-                        train.push(seq(m, true, l.control));
+                        let mirrored_control =
+                            l.mirrored_control.unwrap_or_else(|| l.control.clone());
+                        train.push(seq(l.pose, false, l.control));
+                        train.push(seq(m, true, mirrored_control));
                     }
                     None => train.push(seq(l.pose, false, l.control)),
                 }
@@ -276,10 +306,19 @@ impl Dataset {
         bar.finish_and_clear();
         let (_, layout, _) = first.ok_or_else(|| anyhow!("no files loaded"))?;
         let skeleton = first_train.ok_or_else(|| anyhow!("no training files loaded"))?;
+        // Before standardising: the style channel's raw values, for the blob's quantiles.
+        let style_quantiles = cfg.style.and_then(|_| {
+            let c = mel.n_mels + 1;
+            stylegestures::motion::style::quantiles(
+                train
+                    .iter()
+                    .flat_map(|s| s.control.chunks_exact(c).map(|f| f[c - 1] as f64)),
+            )
+        });
         let mut ds = Dataset::from_sequences(
             cfg.clone(),
             layout.feature_names(),
-            mel.n_mels,
+            mel.n_mels + usize::from(cfg.style.is_some()),
             train,
             valid,
         )
@@ -300,6 +339,7 @@ impl Dataset {
             .map(|v| v as f32)
             .collect();
         ds.skipped = skipped;
+        ds.style_quantiles = style_quantiles;
         Ok(ds)
     }
 }

@@ -90,6 +90,9 @@ pub struct Dataset {
     /// Sequences shorter than one window (kept for the statistics, no windows):
     /// "NAME (N frames)", prefixed "valid " for validation sequences.
     pub short_sequences: Vec<String>,
+    /// With a style channel: its training values' quantiles at 0%, 5%, ..., 100% (raw units,
+    /// mirrored copies included), for the blob.
+    pub style_quantiles: Option<[f32; stylegestures_weights::STYLE_QUANTILES]>,
     train_windows: Vec<(usize, usize)>,
     valid_windows: Vec<(usize, usize)>,
 }
@@ -233,6 +236,7 @@ impl Dataset {
             skipped: Vec::new(),
             constant_features,
             short_sequences,
+            style_quantiles: None,
             train_windows,
             valid_windows,
         })

@@ -70,6 +70,9 @@ pub struct TrainConfig {
     /// Train on those of the model's 15 joints the skeleton has (after `joint_map`) instead
     /// of requiring all of them.
     pub allow_missing_joints: bool,
+    /// A gesture-style control: `"height"`, `"velocity"` or `"radius"` (StyleGestures' MG-H,
+    /// MG-V, MG-R), appended to the speech features; `synth --style` then steers it.
+    pub style: Option<stylegestures::motion::style::Style>,
     /// 0 (default): the reference's coupling scale `sigmoid(h + 2)`, which can only widen the
     /// generated distribution. Above 0: `exp(b * tanh(h / b))` with this bound `b` (at most
     /// 10), which can narrow it too (an extension of the reference; the blob records it).
@@ -129,6 +132,7 @@ impl Default for TrainConfig {
             control_gain: 1.0,
             joint_map: Default::default(),
             allow_missing_joints: false,
+            style: None,
             coupling_bound: 0.0,
             steps: 80_000,
             lr: 1.5e-3,
