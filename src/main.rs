@@ -224,6 +224,10 @@ enum Command {
         temperature: Option<f32>,
         #[arg(long)]
         json: bool,
+        /// With --wav and a style model: synthesise each file at the 15%, 50% and 85%
+        /// quantiles of its style and measure that style on the motion.
+        #[arg(long, requires = "wav", conflicts_with_all = ["data", "reference"])]
+        style_response: bool,
         /// With --reference: also draw the speed histograms (all joints, then each joint),
         /// generated against reference, to OUT.png or OUT.svg.
         #[arg(long, requires = "reference", value_name = "OUT")]
@@ -452,6 +456,7 @@ fn run(cli: Cli) -> Result<()> {
             temperature,
             json,
             plot,
+            style_response,
         } => {
             if let Some(reference) = &reference {
                 if motions.is_empty() {
@@ -486,6 +491,23 @@ fn run(cli: Cli) -> Result<()> {
             let m = synthesis::model(&bytes)?;
             let temperature = temperature.unwrap_or(m.default_temperature());
             let seeds: Vec<u64> = (0..seeds).collect();
+            if style_response {
+                let r = stylegestures::flow::style_response::style_response(
+                    &m,
+                    &wav,
+                    &seeds,
+                    temperature,
+                )?;
+                if json {
+                    out!("{}", serde_json::to_string_pretty(&r)?);
+                } else {
+                    out!(
+                        "{}",
+                        stylegestures::flow::style_response::report_text(&r).trim_end()
+                    );
+                }
+                return Ok(());
+            }
             let results = evaluate::evaluate_all(
                 &m,
                 data.as_deref(),

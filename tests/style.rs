@@ -280,3 +280,52 @@ fn the_blob_refuses_a_style_channel_that_does_not_fit() {
     )
     .is_ok());
 }
+
+#[test]
+fn style_response_measures_the_style_at_three_quantiles() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("style.sgw");
+    std::fs::write(&model, style_blob()).unwrap();
+    let speech = root().join("examples/speech.wav");
+    let json = run_ok(
+        exe()
+            .arg("evaluate")
+            .arg("--model")
+            .arg(&model)
+            .arg("--wav")
+            .arg(&speech)
+            .args(["--seeds", "2", "--style-response", "--json"]),
+    );
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 2, "one row per file and seed");
+    for r in rows {
+        // The blob's table is 100, 102, ..., 140: 15% -> 106, 50% -> 120, 85% -> 134.
+        let t: Vec<f64> = r["training"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(t, vec![106.0, 120.0, 134.0]);
+        let g: Vec<f64> = r["generated"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert!(g.iter().all(|x| x.is_finite()));
+        let response = r["response"].as_f64().unwrap();
+        assert!((response - (g[2] - g[0]) / 28.0).abs() < 1e-9);
+        assert_eq!(r["ordered"].as_bool().unwrap(), g[0] < g[1] && g[1] < g[2]);
+    }
+    // Without a style channel it says so.
+    let out = exe()
+        .arg("evaluate")
+        .arg("--wav")
+        .arg(&speech)
+        .arg("--style-response")
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("has no style channel"));
+}

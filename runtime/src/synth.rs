@@ -274,21 +274,18 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
     /// interpolated linearly between the 5% steps the blob records.
     pub fn set_style_quantile(&mut self, q: f32) -> Result<()> {
         self.style_index()?;
-        let Some(table) = self.core.model.style().and_then(|s| s.quantiles) else {
+        let Some(style) = self.core.model.style() else {
+            return Err(Error::BadConfig("the model has no style channel"));
+        };
+        if style.quantiles.is_none() {
             return Err(Error::BadConfig(
                 "the model records no style quantiles: give a style value",
             ));
-        };
-        if !(0.0..=1.0).contains(&q) {
-            return Err(Error::BadConfig("a style quantile must be in 0..=1"));
         }
-        let steps = (table.len() - 1) as f32;
-        let x = q * steps;
-        // x is in 0..=steps, so the index is within the table.
-        let i = (x as usize).min(table.len() - 2);
-        let frac = x - i as f32;
-        let (lo, hi) = (vector_at_array(&table, i), vector_at_array(&table, i + 1));
-        self.set_style(lo + (hi - lo) * frac)
+        match style.value_at_quantile(q) {
+            Some(v) => self.set_style(v),
+            None => Err(Error::BadConfig("a style quantile must be in 0..=1")),
+        }
     }
 
     /// Where the style value goes in a control frame, if the model has a style channel.
@@ -490,9 +487,4 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
             }
         }
     }
-}
-
-/// `table[i]`, or 0 out of range (never reached: callers index within the table).
-fn vector_at_array(table: &[f32], i: usize) -> f32 {
-    table.get(i).copied().unwrap_or(0.0)
 }

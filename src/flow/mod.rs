@@ -2,7 +2,8 @@
 //! ([`likelihood`], with [`linalg`]), export and quantisation to the weight blob ([`export`]),
 //! synthesis and streaming through the runtime ([`synthesis`], [`stream`]), the poses as BVH
 //! on the model's skeleton ([`to_bvh`]), and the commands
-//! that describe, time and score a model ([`inspect`], [`bench`](mod@bench), [`evaluate`]).
+//! that describe, time and score a model ([`inspect`], [`bench`](mod@bench), [`evaluate`],
+//! [`style_response`]).
 
 pub mod bench;
 pub mod evaluate;
@@ -12,5 +13,6 @@ pub mod likelihood;
 pub mod linalg;
 pub mod params;
 pub mod stream;
+pub mod style_response;
 pub mod synthesis;
 pub mod to_bvh;

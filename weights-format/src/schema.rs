@@ -224,6 +224,22 @@ pub struct StyleChannel {
     pub quantiles: Option<[f32; STYLE_QUANTILES]>,
 }
 
+impl StyleChannel {
+    /// The training value at quantile `q` (0 to 1), linear between the recorded 5% steps;
+    /// `None` without quantiles or for `q` outside 0..=1.
+    pub fn value_at_quantile(&self, q: f32) -> Option<f32> {
+        let table = self.quantiles.as_ref()?;
+        if !(0.0..=1.0).contains(&q) {
+            return None;
+        }
+        let x = q * (STYLE_QUANTILES - 1) as f32;
+        // x is in 0..=20, so both indices are within the table.
+        let i = (x as usize).min(STYLE_QUANTILES - 2);
+        let (lo, hi) = (*table.get(i)?, *table.get(i + 1)?);
+        Some(lo + (hi - lo) * (x - i as f32))
+    }
+}
+
 /// The largest bound of [`CouplingScale::Exp`].
 pub const MAX_COUPLING_BOUND: f32 = 10.0;
 
