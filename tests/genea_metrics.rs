@@ -79,21 +79,28 @@ fn a_sine_has_the_closed_form_acceleration_and_jerk() {
     );
 }
 
+/// Two 40-frame motions at 20 fps moving at 3.5 units/s and 20.2 units/s (bins 3 and 20).
+fn slow_and_fast(dir: &Path) -> (PathBuf, PathBuf) {
+    let fps = 20.0;
+    (
+        write(
+            dir,
+            "slow.bvh",
+            &bvh_text(40, fps, |f| 3.5 * f as f64 / fps),
+        ),
+        write(
+            dir,
+            "fast.bvh",
+            &bvh_text(40, fps, |f| 20.2 * f as f64 / fps),
+        ),
+    )
+}
+
 #[test]
 fn speeds_fall_in_their_bins_and_disjoint_histograms_are_1_apart() {
     let dir = tempfile::tempdir().unwrap();
     let fps = 20.0;
-    // 3.5 units/s and 20.2 units/s, in bins 3 and 20.
-    let slow = write(
-        dir.path(),
-        "slow.bvh",
-        &bvh_text(40, fps, |f| 3.5 * f as f64 / fps),
-    );
-    let fast = write(
-        dir.path(),
-        "fast.bvh",
-        &bvh_text(40, fps, |f| 20.2 * f as f64 / fps),
-    );
+    let (slow, fast) = slow_and_fast(dir.path());
     let r = compare(std::slice::from_ref(&slow), &[fast], &[]).unwrap();
     let h = &r.speed_histogram_generated;
     assert_eq!(h.len(), 50);
@@ -304,18 +311,8 @@ fn the_cli_prints_the_measures_and_refuses_a_lonely_reference() {
 #[test]
 fn plot_draws_each_histogram_where_its_speeds_are() {
     let dir = tempfile::tempdir().unwrap();
-    let fps = 20.0;
     // Generated at 3.5 units/s (bin 3), reference at 20.2 units/s (bin 20): disjoint.
-    let slow = write(
-        dir.path(),
-        "slow.bvh",
-        &bvh_text(40, fps, |f| 3.5 * f as f64 / fps),
-    );
-    let fast = write(
-        dir.path(),
-        "fast.bvh",
-        &bvh_text(40, fps, |f| 20.2 * f as f64 / fps),
-    );
+    let (slow, fast) = slow_and_fast(dir.path());
     let png_path = dir.path().join("speeds.png");
     run_ok(
         exe()

@@ -19,6 +19,17 @@ fn tiny_config(dir: &Path, steps: u64) -> std::path::PathBuf {
     p
 }
 
+/// Three 9 s files of the procedural demo speaker (no espeak-ng needed) in `data`.
+fn tiny_demo_data(data: &Path) {
+    run_ok(exe().arg("make-demo-data").arg(data).args([
+        "--files",
+        "3",
+        "--seconds",
+        "9",
+        "--procedural",
+    ]));
+}
+
 /// `stylegestures-train train --data DATA --out RUN --config CFG`.
 fn train_cmd(data: &Path, run: &Path, cfg: &Path) -> std::process::Command {
     let mut c = exe();
@@ -36,13 +47,7 @@ fn train_cmd(data: &Path, run: &Path, cfg: &Path) -> std::process::Command {
 fn demo_data_train_export_synth() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("demo");
-    run_ok(exe().arg("make-demo-data").arg(&data).args([
-        "--files",
-        "3",
-        "--seconds",
-        "9",
-        "--procedural",
-    ]));
+    tiny_demo_data(&data);
     let cfg = tiny_config(dir.path(), 4);
     let run = dir.path().join("run");
     run_ok(&mut train_cmd(&data, &run, &cfg));
@@ -289,13 +294,7 @@ fn demo_data_train_export_synth() {
 fn every_lookahead_from_0_to_20_trains_exports_and_synthesises() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("demo");
-    run_ok(exe().arg("make-demo-data").arg(&data).args([
-        "--files",
-        "3",
-        "--seconds",
-        "9",
-        "--procedural",
-    ]));
+    tiny_demo_data(&data);
     let wav = Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../examples/speech.wav"
@@ -336,13 +335,7 @@ fn every_lookahead_from_0_to_20_trains_exports_and_synthesises() {
 fn a_style_model_trains_exports_and_is_steered() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("demo");
-    run_ok(exe().arg("make-demo-data").arg(&data).args([
-        "--files",
-        "3",
-        "--seconds",
-        "9",
-        "--procedural",
-    ]));
+    tiny_demo_data(&data);
     let cfg = dir.path().join("style.toml");
     std::fs::write(
         &cfg,
