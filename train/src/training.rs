@@ -317,15 +317,26 @@ pub fn run_training(
     train::train(&source, &cfg, run_dir, opts.resume, &mut on_sample)
 }
 
+/// The run folder of `path`: the folder itself, or for a checkpoint file the folder that holds
+/// the run's `data.json` (next to `checkpoint.sgtrain`, or above `checkpoints/step_N.sgtrain`).
+fn run_folder_of(path: &Path) -> PathBuf {
+    if !path.is_file() {
+        return path.to_path_buf();
+    }
+    let parent = path.parent().unwrap_or(Path::new("."));
+    match parent.parent() {
+        Some(up) if !RunData::path(parent).exists() && RunData::path(up).exists() => {
+            up.to_path_buf()
+        }
+        _ => parent.to_path_buf(),
+    }
+}
+
 /// The blob of a training run (its latest checkpoint), folded and quantised, with the
 /// default synthesis temperature `temperature`.
 pub fn export_run(run_dir: &Path, quant: Quant, temperature: f32) -> Result<Vec<u8>> {
     let (params, _cfg) = train::load_run_params(run_dir)?;
-    let run_data = RunData::load(if run_dir.is_file() {
-        run_dir.parent().unwrap_or(Path::new("."))
-    } else {
-        run_dir
-    })?;
+    let run_data = RunData::load(&run_folder_of(run_dir))?;
     let mut meta = run_data.blob_meta(&params)?;
     meta.default_temperature = temperature;
     build_blob(&params, &meta, quant)

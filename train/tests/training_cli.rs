@@ -93,6 +93,21 @@ fn demo_data_train_export_synth() {
     let bvh = stylegestures::motion::bvh::Bvh::parse(&text).unwrap();
     assert_eq!(bvh.frames(), 81);
 
+    // A numbered checkpoint exports too (its data.json is in the run folder above it), and
+    // its blob is the one of the latest checkpoint when that is the same step.
+    let numbered = run.join("checkpoints/step_0000006.sgtrain");
+    assert!(numbered.exists(), "the last 3 checkpoints are kept");
+    let from_numbered = dir.path().join("m6.sgw");
+    run_ok(
+        exe()
+            .arg("export")
+            .arg(&numbered)
+            .arg("-o")
+            .arg(&from_numbered)
+            .args(["--quant", "f32", "--temperature", "0.6"]),
+    );
+    assert_eq!(std::fs::read(&from_numbered).unwrap(), bytes);
+
     // A failed export leaves an existing file untouched.
     let before = std::fs::read(&blob).unwrap();
     let bad = exe()
