@@ -628,7 +628,7 @@ fn run(cli: Cli) -> Result<()> {
                 };
                 out!("{out}");
             } else {
-                out!("frames {frames} after {warmup} warm-up, input {input:?}, one thread; weight bytes {}, arena bytes {}; algorithmic latency {:.0} ms (look-ahead {} frames, plus the front end's half window and hop)", m.weight_bytes(), m.arena_len() * 4, stylegestures::flow::stream::latency_s(&m) * 1000.0, m.sizes().lookahead);
+                out!("frames {frames} after {warmup} warm-up, input {input:?}, one thread; weight bytes {}, arena bytes {}; algorithmic latency {:.0} ms (look-ahead {} frames, plus the front end's half window and hop)", m.weight_bytes(), m.arena_len() * 4, stylegestures::flow::stream::latency_ms(&m), m.sizes().lookahead);
             }
         }
     }

@@ -319,7 +319,7 @@ fn inspect_and_bench_report_the_model() {
         .expect("inspect shows the latency")
         .trim();
     assert!(
-        (shown.parse::<f64>().unwrap() - want_ms).abs() < 1e-6,
+        (shown.parse::<f64>().unwrap() - want_ms).abs() <= 0.05, // shown to 0.1 ms
         "{shown} vs {want_ms}"
     );
     let coupling =

@@ -140,7 +140,7 @@ impl BenchResult {
             "per_frame_ms_p10": self.per_frame_ms_p10,
             "per_frame_ms_p90": self.per_frame_ms_p90,
             "real_time_factor": self.real_time_factor,
-            "algorithmic_latency_ms": crate::flow::stream::latency_s(model) * 1000.0,
+            "algorithmic_latency_ms": crate::flow::stream::latency_ms(model),
             "arena_bytes": self.arena_bytes,
             "weights_bytes": self.weights_bytes,
             "weights": crate::flow::inspect::describe(model)["weights"],

@@ -33,7 +33,7 @@ pub fn describe(model: &Model<'_>) -> serde_json::Value {
         "control_dim": d.control_dim,
         "seqlen": d.seqlen,
         "lookahead": d.lookahead,
-        "algorithmic_latency_ms": crate::flow::stream::latency_s(model) * 1000.0,
+        "algorithmic_latency_ms": crate::flow::stream::latency_ms(model),
         "flow_steps": d.flow_steps,
         "hidden": d.hidden,
         "layers": d.layers,

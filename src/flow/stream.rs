@@ -27,6 +27,11 @@ pub fn latency_s(model: &Model<'_>) -> f64 {
     lookahead + (mel.n_fft / 2) as f64 / rate + mel.hop as f64 / rate
 }
 
+/// [`latency_s`] in milliseconds, to 0.1 ms (for reports).
+pub fn latency_ms(model: &Model<'_>) -> f64 {
+    (latency_s(model) * 10_000.0).round() / 10.0
+}
+
 /// Streams `input` to `output` until the input ends, then finishes (the padded tail).
 /// Returns the number of poses written. A write error (the reader went away) is returned as
 /// it is, so the caller can tell a closed pipe from a failure.
