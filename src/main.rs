@@ -296,21 +296,7 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 let style = match (&style, &style_curve) {
                     (Some(s), _) => Some(s.clone()),
-                    (None, Some(path)) => {
-                        let curve = npyio::read_npy(path)?;
-                        let column = matches!(curve.shape.as_slice(), [_] | [_, 1]);
-                        if !column {
-                            bail!(
-                                "{}: a style curve is N or N x 1 values (got shape {:?})",
-                                path.display(),
-                                curve.shape
-                            );
-                        }
-                        if !curve.data.iter().all(|v| v.is_finite()) {
-                            bail!("{}: the style curve holds NaN or infinity", path.display());
-                        }
-                        Some(synthesis::StyleInput::Curve(curve.data))
-                    }
+                    (None, Some(path)) => Some(synthesis::StyleInput::curve_from_npy(path)?),
                     (None, None) => None,
                 };
                 if style.is_some() && m.style().is_none() {

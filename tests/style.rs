@@ -194,6 +194,33 @@ fn the_cli_steers_shows_and_refuses_style() {
         b,
         synth(&["--style-curve", curve.to_str().unwrap()], "d.bvh")
     );
+    // A curve of the wrong shape, or holding NaN, is refused naming the file.
+    let wide = dir.path().join("wide.npy");
+    stylegestures::io::npy::write_npy(&wide, &[frames, 2], &vec![1.0; 2 * frames]).unwrap();
+    let nan = dir.path().join("nan.npy");
+    let mut values = vec![134.0; frames];
+    values[3] = f32::NAN;
+    stylegestures::io::npy::write_npy(&nan, &[frames], &values).unwrap();
+    for (bad, says) in [(&wide, "N or N x 1"), (&nan, "NaN")] {
+        let r = exe()
+            .arg("synth")
+            .arg(&speech)
+            .arg("--model")
+            .arg(&model)
+            .arg("-o")
+            .arg(dir.path().join("x.bvh"))
+            .arg("--style-curve")
+            .arg(bad)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(
+            !r.status.success()
+                && err.contains(bad.file_name().unwrap().to_str().unwrap())
+                && err.contains(says),
+            "{err}"
+        );
+    }
     // The bundled model has no style channel: a clear error, no output.
     let out = dir.path().join("none.bvh");
     let r = exe()

@@ -76,6 +76,24 @@ pub enum StyleInput {
     Curve(Vec<f32>),
 }
 
+impl StyleInput {
+    /// A per-frame curve from a `.npy` of N or N x 1 finite values; errors name the file.
+    pub fn curve_from_npy(path: &Path) -> Result<StyleInput> {
+        let curve = crate::io::npy::read_npy(path)?;
+        if !matches!(curve.shape.as_slice(), [_] | [_, 1]) {
+            bail!(
+                "{}: a style curve is N or N x 1 values (got shape {:?})",
+                path.display(),
+                curve.shape
+            );
+        }
+        if !curve.data.iter().all(|v| v.is_finite()) {
+            bail!("{}: the style curve holds NaN or infinity", path.display());
+        }
+        Ok(StyleInput::Curve(curve.data))
+    }
+}
+
 impl std::str::FromStr for StyleInput {
     type Err = String;
 
