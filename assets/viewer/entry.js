@@ -1,8 +1,8 @@
 // The `stylegestures view` page: plays a BVH (and its speech) with three.js.
 // Bundled by build.sh into three-bvh.min.js, which the CLI embeds in one HTML file.
 import {
-  AnimationMixer, Color, GridHelper, PerspectiveCamera, Scene, SkeletonHelper, Vector3,
-  WebGLRenderer,
+  AnimationMixer, BufferAttribute, BufferGeometry, Color, GridHelper, PerspectiveCamera, Points,
+  PointsMaterial, Scene, SkeletonHelper, Vector3, WebGLRenderer,
 } from 'three';
 import { BVHLoader } from 'three/examples/jsm/loaders/BVHLoader.js';
 
@@ -60,8 +60,26 @@ export function start({ bvhText, hasAudio }) {
   scene.background = new Color(0xf4f4f4);
   scene.add(root);
   const helper = new SkeletonHelper(root);
-  helper.material.linewidth = 2;
   scene.add(helper);
+  // WebGL draws the helper's lines 1 px wide whatever linewidth says: dots on the joints
+  // (a fixed size on screen) make the figure easy to read.
+  const jointPositions = new Float32Array(skeleton.bones.length * 3);
+  const jointGeometry = new BufferGeometry();
+  jointGeometry.setAttribute('position', new BufferAttribute(jointPositions, 3));
+  const joints = new Points(
+    jointGeometry,
+    new PointsMaterial({ color: 0xd0552a, size: 6, sizeAttenuation: false }),
+  );
+  joints.frustumCulled = false;
+  scene.add(joints);
+  const p = new Vector3();
+  function placeJoints() {
+    skeleton.bones.forEach((bone, i) => {
+      bone.getWorldPosition(p);
+      jointPositions.set([p.x, p.y, p.z], 3 * i);
+    });
+    jointGeometry.attributes.position.needsUpdate = true;
+  }
 
   const mixer = new AnimationMixer(root);
   mixer.clipAction(clip).play();
@@ -120,11 +138,13 @@ export function start({ bvhText, hasAudio }) {
     lastTick = t;
     const time = Math.min(now(), duration);
     mixer.setTime(time);
+    placeJoints();
     seek.value = String(time);
     timeLabel.textContent = formatTime(time) + ' / ' + formatTime(duration);
     renderer.render(scene, camera);
     requestAnimationFrame(tick);
   }
+  placeJoints();
   renderer.render(scene, camera);
   requestAnimationFrame(tick);
 
