@@ -7,10 +7,10 @@
 //! By topic:
 //! * [`io`]: `.npy` arrays, atomic files, printing, progress bars;
 //! * [`audio`]: WAV reading, resampling, the log-mel feature recipe;
-//! * [`motion`]: BVH files, rotations, the pose feature layout, motion statistics and the
-//!   GENEA measures, drawing;
+//! * [`motion`]: BVH files, rotations, the pose feature layout, resampling, motion statistics,
+//!   the GENEA measures and their plot, style features, drawing, the browser viewer;
 //! * [`flow`]: the flow's parameters, the f64 likelihood, export and quantisation to the blob,
-//!   synthesis and streaming, poses to BVH, inspect, bench, evaluate;
+//!   synthesis and streaming, poses to BVH, inspect, bench, evaluate, style response;
 //! * [`import`]: original PyTorch checkpoints (pickle, zip, hparams, state dict to flow, blob);
 //! * [`cli`]: what the command lines share (handing training commands to their binary).
 //!
