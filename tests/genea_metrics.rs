@@ -313,16 +313,19 @@ fn plot_draws_each_histogram_where_its_speeds_are() {
     let dir = tempfile::tempdir().unwrap();
     // Generated at 3.5 units/s (bin 3), reference at 20.2 units/s (bin 20): disjoint.
     let (slow, fast) = slow_and_fast(dir.path());
+    let plot = |out: &Path| {
+        run_ok(
+            exe()
+                .arg("evaluate")
+                .arg(&slow)
+                .arg("--reference")
+                .arg(&fast)
+                .arg("--plot")
+                .arg(out),
+        )
+    };
     let png_path = dir.path().join("speeds.png");
-    run_ok(
-        exe()
-            .arg("evaluate")
-            .arg(&slow)
-            .arg("--reference")
-            .arg(&fast)
-            .arg("--plot")
-            .arg(&png_path),
-    );
+    plot(&png_path);
     let decoder = png::Decoder::new(std::io::BufReader::new(
         std::fs::File::open(&png_path).unwrap(),
     ));
@@ -357,15 +360,7 @@ fn plot_draws_each_histogram_where_its_speeds_are() {
     );
 
     let svg_path = dir.path().join("speeds.svg");
-    run_ok(
-        exe()
-            .arg("evaluate")
-            .arg(&slow)
-            .arg("--reference")
-            .arg(&fast)
-            .arg("--plot")
-            .arg(&svg_path),
-    );
+    plot(&svg_path);
     let svg = std::fs::read_to_string(&svg_path).unwrap();
     for text in [
         "Hellinger distance 1.000",

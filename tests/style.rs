@@ -194,6 +194,19 @@ fn the_cli_steers_shows_and_refuses_style() {
         b,
         synth(&["--style-curve", curve.to_str().unwrap()], "d.bvh")
     );
+    // The style model run with `extra` arguments, expected to fail.
+    let synth_fails = |extra: &[&str], out: &std::path::Path| {
+        exe()
+            .arg("synth")
+            .arg(&speech)
+            .arg("--model")
+            .arg(&model)
+            .arg("-o")
+            .arg(out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
     // A curve of the wrong shape, or holding NaN, is refused naming the file.
     let wide = dir.path().join("wide.npy");
     stylegestures::io::npy::write_npy(&wide, &[frames, 2], &vec![1.0; 2 * frames]).unwrap();
@@ -202,17 +215,10 @@ fn the_cli_steers_shows_and_refuses_style() {
     values[3] = f32::NAN;
     stylegestures::io::npy::write_npy(&nan, &[frames], &values).unwrap();
     for (bad, says) in [(&wide, "N or N x 1"), (&nan, "NaN")] {
-        let r = exe()
-            .arg("synth")
-            .arg(&speech)
-            .arg("--model")
-            .arg(&model)
-            .arg("-o")
-            .arg(dir.path().join("x.bvh"))
-            .arg("--style-curve")
-            .arg(bad)
-            .output()
-            .unwrap();
+        let r = synth_fails(
+            &["--style-curve", bad.to_str().unwrap()],
+            &dir.path().join("x.bvh"),
+        );
         let err = String::from_utf8_lossy(&r.stderr);
         assert!(
             !r.status.success()
@@ -239,16 +245,7 @@ fn the_cli_steers_shows_and_refuses_style() {
     assert!(!out.exists());
     // A quantile out of range or a word is refused by the parser.
     for bad in ["1.5q", "tall"] {
-        let r = exe()
-            .arg("synth")
-            .arg(&speech)
-            .arg("--model")
-            .arg(&model)
-            .arg("-o")
-            .arg(&out)
-            .args(["--style", bad])
-            .output()
-            .unwrap();
+        let r = synth_fails(&["--style", bad], &out);
         assert!(!r.status.success(), "{bad}");
     }
 }
