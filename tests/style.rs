@@ -162,18 +162,21 @@ fn the_cli_steers_shows_and_refuses_style() {
         "{text}"
     );
     let speech = root().join("examples/speech.wav");
+    // `synth` of the style model with `extra` arguments, writing `out`.
+    let synth_cmd = |extra: &[&str], out: &std::path::Path| {
+        let mut c = exe();
+        c.arg("synth")
+            .arg(&speech)
+            .arg("--model")
+            .arg(&model)
+            .arg("-o")
+            .arg(out)
+            .args(extra);
+        c
+    };
     let synth = |extra: &[&str], out: &str| {
         let p = dir.path().join(out);
-        run_ok(
-            exe()
-                .arg("synth")
-                .arg(&speech)
-                .arg("--model")
-                .arg(&model)
-                .arg("-o")
-                .arg(&p)
-                .args(extra),
-        );
+        run_ok(&mut synth_cmd(extra, &p));
         std::fs::read_to_string(p).unwrap()
     };
     let (a, b) = (
@@ -194,19 +197,8 @@ fn the_cli_steers_shows_and_refuses_style() {
         b,
         synth(&["--style-curve", curve.to_str().unwrap()], "d.bvh")
     );
-    // The style model run with `extra` arguments, expected to fail.
-    let synth_fails = |extra: &[&str], out: &std::path::Path| {
-        exe()
-            .arg("synth")
-            .arg(&speech)
-            .arg("--model")
-            .arg(&model)
-            .arg("-o")
-            .arg(out)
-            .args(extra)
-            .output()
-            .unwrap()
-    };
+    let synth_fails =
+        |extra: &[&str], out: &std::path::Path| synth_cmd(extra, out).output().unwrap();
     // A curve of the wrong shape, or holding NaN, is refused naming the file.
     let wide = dir.path().join("wide.npy");
     stylegestures::io::npy::write_npy(&wide, &[frames, 2], &vec![1.0; 2 * frames]).unwrap();
