@@ -102,6 +102,9 @@ enum Command {
         /// Latent standard deviation (default: the model's own).
         #[arg(long)]
         temperature: Option<f32>,
+        /// Gesture style of a style model, as for synth: a quantile such as 0.85q, or a value.
+        #[arg(long, value_parser = clap::value_parser!(synthesis::StyleInput))]
+        style: Option<synthesis::StyleInput>,
     },
     /// Draw a BVH's skeleton (forward kinematics, anti-aliased) at its frame rate:
     /// MOTION.bvh -> OUT.mp4 (H.264, the speech as AAC, via the system ffmpeg) or OUT.gif.
@@ -355,9 +358,13 @@ fn run(cli: Cli) -> Result<()> {
             format,
             seed,
             temperature,
+            style,
         } => {
             let bytes = synthesis::load_model_bytes(model.as_deref())?;
             let m = synthesis::model(&bytes)?;
+            if style.is_some() && m.style().is_none() {
+                bail!("--style: the model has no style channel");
+            }
             let model_rate = m.mel_config().sample_rate;
             if rate != model_rate {
                 bail!(
@@ -384,6 +391,7 @@ fn run(cli: Cli) -> Result<()> {
                 format,
                 seed,
                 temperature,
+                style.as_ref(),
             ) {
                 Ok(_) => {}
                 // The reader went away: stop quietly, as a process killed by SIGPIPE would.

@@ -171,3 +171,61 @@ fn another_rate_is_a_clear_error() {
     assert_eq!(out.status.code(), Some(1));
     assert!(err.contains("16000 Hz") && err.contains("ffmpeg"), "{err}");
 }
+
+#[test]
+fn a_style_model_streams_with_its_style_as_synth_does() {
+    let (pcm, rate) = speech_pcm();
+    let model = root().join("models/style-height.sgw");
+    let mut child = exe()
+        .args(["stream", "--format", "bvh", "--style", "0.85q", "--rate"])
+        .arg(rate.to_string())
+        .arg("--model")
+        .arg(&model)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let feeder = std::thread::spawn(move || stdin.write_all(&pcm).unwrap());
+    let out = child.wait_with_output().unwrap();
+    feeder.join().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let motion_at = text.find("MOTION\n").unwrap() + "MOTION\n".len();
+    let frames = text[motion_at..].lines().count() - 1;
+    let streamed = Bvh::parse(&format!(
+        "{}Frames: {frames}\n{}",
+        &text[..motion_at],
+        &text[motion_at..]
+    ))
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.bvh");
+    run_ok(
+        exe()
+            .arg("synth")
+            .arg(root().join("examples/speech.wav"))
+            .arg("--model")
+            .arg(&model)
+            .args(["--style", "0.85q", "-o"])
+            .arg(&path),
+    );
+    let synthed = Bvh::from_file(&path).unwrap();
+    assert_eq!(streamed.frames(), synthed.frames());
+    let cols = streamed.file_columns();
+    for f in 0..synthed.frames() {
+        let (a, b): (Vec<f64>, Vec<f64>) = (
+            streamed.file_row(f, &cols).collect(),
+            synthed.file_row(f, &cols).collect(),
+        );
+        assert_eq!(a, b, "frame {f}");
+    }
+    // The bundled default model has no style channel.
+    let out = exe()
+        .args(["stream", "--style", "0.5q"])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no style channel"));
+}

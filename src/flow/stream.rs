@@ -42,7 +42,11 @@ pub fn stream(
     format: StreamFormat,
     seed: u64,
     temperature: f32,
+    style: Option<&crate::flow::synthesis::StyleInput>,
 ) -> Result<u64> {
+    if let Some(crate::flow::synthesis::StyleInput::Curve(_)) = style {
+        anyhow::bail!("a stream takes a style value or quantile, not a curve");
+    }
     let writer = MotionWriter::new(model)?;
     let cols = writer.template.file_columns();
     let frame_time = 1.0 / model.blob().features.fps as f64;
@@ -57,6 +61,9 @@ pub fn stream(
     let hop = model.mel_config().hop;
     let mut written = 0u64;
     crate::flow::synthesis::with_synthesizer(model, seed, temperature, |synth| {
+        if let Some(s) = style {
+            crate::flow::synthesis::set_constant_style(synth, s)?;
+        }
         let mut bytes = vec![0u8; 2 * hop];
         let mut have = 0usize;
         let mut pcm: Vec<f32> = Vec::with_capacity(hop);

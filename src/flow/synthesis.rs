@@ -113,6 +113,17 @@ impl std::str::FromStr for StyleInput {
     }
 }
 
+/// Sets a style value or quantile on `synth` for every frame from now on (a curve is applied
+/// frame by frame by whoever feeds the frames: this does nothing for it).
+pub fn set_constant_style(synth: &mut Synthesizer<'_, '_>, style: &StyleInput) -> Result<()> {
+    match style {
+        StyleInput::Value(v) => synth.set_style(*v),
+        StyleInput::Quantile(q) => synth.set_style_quantile(*q),
+        StyleInput::Curve(_) => Ok(()),
+    }
+    .map_err(|e| anyhow::anyhow!("{e}"))
+}
+
 /// Synthesises from audio: resampled to the model's rate, then PCM through the runtime's
 /// front end in 50 ms chunks, and finished so the last second is not lost.
 pub fn synth_audio(model: &Model<'_>, audio: &Audio, seed: u64, temperature: f32) -> Result<Poses> {
@@ -153,10 +164,8 @@ pub fn synth_audio_progress(
     }
     let runtime = |e: stylegestures_runtime::Error| anyhow::anyhow!("{e}");
     with_synthesizer(model, seed, temperature, |synth| {
-        match style {
-            Some(StyleInput::Value(v)) => synth.set_style(*v).map_err(runtime)?,
-            Some(StyleInput::Quantile(q)) => synth.set_style_quantile(*q).map_err(runtime)?,
-            _ => {}
+        if let Some(s) = style {
+            set_constant_style(synth, s)?;
         }
         for (i, c) in samples.chunks(chunk).enumerate() {
             // A chunk of one hop makes at most one frame: give it its value of the curve
