@@ -228,20 +228,7 @@ pub fn hand_beats(positions: &[Vec<DVec3>], hands: &[usize], fps: f64) -> Vec<us
 /// Beat consistency: the mean over `onsets_s` of `exp(-d² / (2 sigma²))`, `d` the time to the
 /// nearest beat; 0 without onsets or beats.
 pub fn beat_consistency(onsets_s: &[f64], beats_s: &[f64], sigma_s: f64) -> f64 {
-    if onsets_s.is_empty() || beats_s.is_empty() {
-        return 0.0;
-    }
-    onsets_s
-        .iter()
-        .map(|&o| {
-            let d = beats_s
-                .iter()
-                .map(|&b| (b - o).abs())
-                .fold(f64::INFINITY, f64::min);
-            (-d * d / (2.0 * sigma_s * sigma_s)).exp()
-        })
-        .sum::<f64>()
-        / onsets_s.len() as f64
+    super::stats::mean_nearest_gaussian(onsets_s, beats_s, sigma_s)
 }
 
 /// The first canonical correlation of two multivariate series of the same length

@@ -187,20 +187,27 @@ pub fn motion_beats(positions: &[Vec<DVec3>], hands: &[usize]) -> Vec<usize> {
 /// from the beat to the nearest audio onset; 0 without beats or onsets. 1 means every beat
 /// sits on an onset.
 pub fn beat_alignment(beats_s: &[f64], onsets_s: &[f64], sigma_s: f64) -> f64 {
-    if beats_s.is_empty() || onsets_s.is_empty() {
+    mean_nearest_gaussian(beats_s, onsets_s, sigma_s)
+}
+
+/// The mean over `from` of `exp(-d^2 / (2 sigma^2))`, `d` the distance to the nearest value
+/// of `to`; 0 when either is empty. Beat alignment (over motion beats) and the GENEA beat
+/// consistency (over audio onsets) are this with the roles swapped.
+pub fn mean_nearest_gaussian(from: &[f64], to: &[f64], sigma: f64) -> f64 {
+    if from.is_empty() || to.is_empty() {
         return 0.0;
     }
-    let score: f64 = beats_s
+    let score: f64 = from
         .iter()
-        .map(|&b| {
-            let d = onsets_s
+        .map(|&a| {
+            let d = to
                 .iter()
-                .map(|&o| (b - o).abs())
+                .map(|&b| (a - b).abs())
                 .fold(f64::INFINITY, f64::min);
-            (-d * d / (2.0 * sigma_s * sigma_s)).exp()
+            (-d * d / (2.0 * sigma * sigma)).exp()
         })
         .sum();
-    score / beats_s.len() as f64
+    score / from.len() as f64
 }
 
 #[cfg(test)]
