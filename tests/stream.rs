@@ -124,12 +124,14 @@ fn pcm_duration() -> f64 {
     r.duration() as f64 / r.spec().sample_rate as f64
 }
 
-#[test]
-fn bvh_format_is_the_skeleton_then_a_motion_line_per_frame() {
+/// `stream --format bvh` of the README's speech with `extra` arguments, fed at once: the
+/// output with the frame count put in (so it is a BVH file), and its line count.
+fn stream_bvh(extra: &[&str]) -> (Bvh, usize) {
     let (pcm, rate) = speech_pcm();
     let mut child = exe()
         .args(["stream", "--format", "bvh", "--rate"])
         .arg(rate.to_string())
+        .args(extra)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -141,16 +143,19 @@ fn bvh_format_is_the_skeleton_then_a_motion_line_per_frame() {
     feeder.join().unwrap();
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
-    let lines = text.lines().count();
     let motion_at = text.find("MOTION\n").expect("a MOTION line") + "MOTION\n".len();
     let frames = text[motion_at..].lines().count() - 1; // after "Frame Time:"
-                                                        // With the frame count put in, it is a BVH file equal to synth's.
     let full = format!(
         "{}Frames: {frames}\n{}",
         &text[..motion_at],
         &text[motion_at..]
     );
-    let bvh = Bvh::parse(&full).unwrap();
+    (Bvh::parse(&full).unwrap(), text.lines().count())
+}
+
+#[test]
+fn bvh_format_is_the_skeleton_then_a_motion_line_per_frame() {
+    let (bvh, lines) = stream_bvh(&[]);
     let want = synth_frames();
     assert_eq!(bvh.frames(), want.len(), "{lines} lines");
     let cols = bvh.file_columns();
@@ -174,32 +179,9 @@ fn another_rate_is_a_clear_error() {
 
 #[test]
 fn a_style_model_streams_with_its_style_as_synth_does() {
-    let (pcm, rate) = speech_pcm();
     let model = root().join("models/style-height.sgw");
-    let mut child = exe()
-        .args(["stream", "--format", "bvh", "--style", "0.85q", "--rate"])
-        .arg(rate.to_string())
-        .arg("--model")
-        .arg(&model)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut stdin = child.stdin.take().unwrap();
-    let feeder = std::thread::spawn(move || stdin.write_all(&pcm).unwrap());
-    let out = child.wait_with_output().unwrap();
-    feeder.join().unwrap();
-    assert!(out.status.success());
-    let text = String::from_utf8(out.stdout).unwrap();
-    let motion_at = text.find("MOTION\n").unwrap() + "MOTION\n".len();
-    let frames = text[motion_at..].lines().count() - 1;
-    let streamed = Bvh::parse(&format!(
-        "{}Frames: {frames}\n{}",
-        &text[..motion_at],
-        &text[motion_at..]
-    ))
-    .unwrap();
+    let model_arg = model.to_str().unwrap();
+    let (streamed, _) = stream_bvh(&["--style", "0.85q", "--model", model_arg]);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("s.bvh");
     run_ok(
