@@ -5,8 +5,10 @@
 //! graph_tensors.json: shape, float64 sum and first element of every `graph` tensor), plus
 //! malformed inputs that must give errors, never panics.
 
-use std::io::{Cursor, Read, Write};
+#[path = "common/torch_zip.rs"]
+mod torch_zip;
 use std::path::{Path, PathBuf};
+use torch_zip::{rezip, unzip};
 
 use serde_json::Value as Json;
 use stylegestures::import::{
@@ -29,31 +31,6 @@ fn shape_of(v: &Json) -> Vec<usize> {
         .iter()
         .map(|d| d.as_u64().unwrap() as usize)
         .collect()
-}
-
-/// All entries of a zip archive, in order.
-fn unzip(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
-    let mut z = zip::ZipArchive::new(Cursor::new(bytes)).unwrap();
-    (0..z.len())
-        .map(|i| {
-            let mut f = z.by_index(i).unwrap();
-            let mut b = Vec::new();
-            f.read_to_end(&mut b).unwrap();
-            (f.name().to_string(), b)
-        })
-        .collect()
-}
-
-/// Write entries as a stored (uncompressed) zip archive, like torch does.
-fn rezip(entries: &[(String, Vec<u8>)]) -> Vec<u8> {
-    let mut w = zip::ZipWriter::new(Cursor::new(Vec::new()));
-    let opts =
-        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
-    for (name, data) in entries {
-        w.start_file(name.as_str(), opts).unwrap();
-        w.write_all(data).unwrap();
-    }
-    w.finish().unwrap().into_inner()
 }
 
 fn tiny_ckpt_bytes() -> Vec<u8> {

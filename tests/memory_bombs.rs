@@ -11,8 +11,10 @@
 
 #[path = "common/counting_alloc.rs"]
 mod counting_alloc;
+#[path = "common/torch_zip.rs"]
+mod torch_zip;
 use counting_alloc::{measure, Counting};
-use std::io::{Cursor, Read, Write};
+use torch_zip::{rezip, unzip};
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -183,30 +185,6 @@ fn tiny_checkpoint() -> Vec<u8> {
             .join("tests/fixtures/stylegestures/tiny_trainer_ckpt/save_0k1.pkg"),
     )
     .unwrap()
-}
-
-/// The entries of a zip archive, and an archive made of entries (stored, as torch writes).
-fn unzip(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
-    let mut z = zip::ZipArchive::new(Cursor::new(bytes)).unwrap();
-    (0..z.len())
-        .map(|i| {
-            let mut f = z.by_index(i).unwrap();
-            let mut b = Vec::new();
-            f.read_to_end(&mut b).unwrap();
-            (f.name().to_string(), b)
-        })
-        .collect()
-}
-
-fn rezip(entries: &[(String, Vec<u8>)]) -> Vec<u8> {
-    let mut w = zip::ZipWriter::new(Cursor::new(Vec::new()));
-    let opts =
-        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
-    for (name, data) in entries {
-        w.start_file(name.as_str(), opts).unwrap();
-        w.write_all(data).unwrap();
-    }
-    w.finish().unwrap().into_inner()
 }
 
 #[test]
