@@ -49,12 +49,8 @@ pub fn describe(model: &Model<'_>) -> serde_json::Value {
             stylegestures_weights::CouplingScale::Exp { bound } => format!("exp({bound} tanh(h / {bound}))"),
         },
         "style": b.style.map(|st| json!({
-            "kind": match st.kind {
-                stylegestures_weights::StyleKind::Height => "height",
-                stylegestures_weights::StyleKind::Velocity => "velocity",
-                stylegestures_weights::StyleKind::Radius => "radius",
-                stylegestures_weights::StyleKind::Unknown => "unknown (imported)",
-            },
+            "kind": crate::motion::style::Style::from_kind(st.kind)
+                .map_or("unknown (imported)", crate::motion::style::Style::name),
             "quantiles": st.quantiles.map(|q| q.to_vec()),
         })),
         "features": {

@@ -8,7 +8,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use stylegestures_runtime::Model;
-use stylegestures_weights::StyleKind;
 
 use crate::flow::synthesis::{synth_audio_progress, StyleInput};
 use crate::flow::to_bvh::poses_to_motion;
@@ -33,15 +32,6 @@ pub struct StyleResponse {
     pub ordered: bool,
 }
 
-fn style_of(kind: StyleKind) -> Option<Style> {
-    match kind {
-        StyleKind::Height => Some(Style::Height),
-        StyleKind::Velocity => Some(Style::Velocity),
-        StyleKind::Radius => Some(Style::Radius),
-        StyleKind::Unknown => None,
-    }
-}
-
 /// [`StyleResponse`] for every file and seed.
 pub fn style_response(
     model: &Model<'_>,
@@ -52,7 +42,7 @@ pub fn style_response(
     let Some(channel) = model.style() else {
         bail!("--style-response: the model has no style channel");
     };
-    let (Some(style), Some(_)) = (style_of(channel.kind), channel.quantiles) else {
+    let (Some(style), Some(_)) = (Style::from_kind(channel.kind), channel.quantiles) else {
         bail!("--style-response: the model does not record which style or its quantiles");
     };
     let training = QUANTILES.map(|q| channel.value_at_quantile(q).map_or(f64::NAN, f64::from));

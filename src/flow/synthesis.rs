@@ -153,7 +153,7 @@ pub fn synth_audio_progress(
     };
     let chunk = model.mel_config().hop.max(1);
     if let Some(StyleInput::Curve(curve)) = style {
-        let frames = samples.len() / chunk + 1;
+        let frames = model.mel_config().frames_for(samples.len());
         if curve.len() != frames {
             bail!(
                 "the style curve has {} values; the speech makes {frames} frames (one per {} ms)",

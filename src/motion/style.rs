@@ -32,6 +32,16 @@ impl Style {
         }
     }
 
+    /// The style a blob's kind names (`None` for an imported model's unknown one).
+    pub fn from_kind(kind: stylegestures_weights::StyleKind) -> Option<Style> {
+        match kind {
+            stylegestures_weights::StyleKind::Height => Some(Style::Height),
+            stylegestures_weights::StyleKind::Velocity => Some(Style::Velocity),
+            stylegestures_weights::StyleKind::Radius => Some(Style::Radius),
+            stylegestures_weights::StyleKind::Unknown => None,
+        }
+    }
+
     /// The blob's name for it.
     pub fn kind(self) -> stylegestures_weights::StyleKind {
         match self {
