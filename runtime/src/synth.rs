@@ -273,7 +273,6 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
     /// [`set_style`](Self::set_style) at quantile `q` (0 to 1) of the training values,
     /// interpolated linearly between the 5% steps the blob records.
     pub fn set_style_quantile(&mut self, q: f32) -> Result<()> {
-        self.style_index()?;
         let Some(style) = self.core.model.style() else {
             return Err(Error::BadConfig("the model has no style channel"));
         };
