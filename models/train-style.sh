@@ -1,12 +1,21 @@
 #!/usr/bin/env bash
-# Reproduces models/style-height.sgw: the default model's demo data (see train-default.sh),
-# then 1600 steps of models/style-height.toml (the default recipe with style = "height"),
-# int8 export. About 30 minutes on one core plus the demo data. Needs espeak-ng.
+# Reproduces a bundled style model: models/train-style.sh [height|velocity|radius] (default
+# height) -> models/style-STYLE.sgw. Demo data first (height: the default model's data, see
+# train-default.sh; velocity and radius: the same made with --style-variation, so that gesture
+# speed and extent vary per phrase), then 1600 steps of models/style-STYLE.toml (the default
+# recipe with that style control), int8 export. About 30 minutes on one core plus the demo
+# data. Needs espeak-ng.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+style=${1:-height}
+case "$style" in
+    height) data=data/demo-480; vary=() ;;
+    velocity | radius) data=data/demo-480-sv; vary=(--style-variation) ;;
+    *) echo "usage: $0 [height|velocity|radius]" >&2; exit 2 ;;
+esac
 cargo build --release -p stylegestures-train
 bin=./target/release/stylegestures-train
-data=data/demo-480
-[ -f "$data/manifest.json" ] || $bin make-demo-data "$data" --files 480 --seed 1 --pose-noise-deg 0.1
-$bin train --data "$data" --out runs/style-height --config models/style-height.toml
-$bin export runs/style-height -o models/style-height.sgw --quant int8
+[ -f "$data/manifest.json" ] ||
+    $bin make-demo-data "$data" --files 480 --seed 1 --pose-noise-deg 0.1 "${vary[@]}"
+$bin train --data "$data" --out "runs/style-$style" --config "models/style-$style.toml"
+$bin export "runs/style-$style" -o "models/style-$style.sgw" --quant int8

@@ -1,4 +1,4 @@
-//! The tables of docs/bad-input.md: rows of (input, fault, message) rendered as markdown and
+//! The tables of docs/bad-input.md and the README: rows of (input, fault, message) rendered as markdown and
 //! checked against (or, with `STYLEGESTURES_BLESS=1`, written into) a marked section.
 
 use std::path::{Path, PathBuf};
@@ -38,16 +38,32 @@ pub fn table(rows: &[(String, String, String)]) -> String {
     t
 }
 
-/// Checks (or with STYLEGESTURES_BLESS=1 rewrites) the section `name` of docs/bad-input.md.
+/// The files that carry the tables, each between the same markers: the README (folded) and
+/// docs/bad-input.md (with the explanations).
+const DOCS: [&str; 2] = ["README.md", "docs/bad-input.md"];
+
+/// Checks (or with STYLEGESTURES_BLESS=1 rewrites) the section `name` of every file in
+/// [`DOCS`].
 pub fn check_doc_section(name: &str, body: &str) {
-    let path = root().join("docs/bad-input.md");
+    for doc in DOCS {
+        check_section_of(doc, name, body);
+    }
+}
+
+fn check_section_of(file: &str, name: &str, body: &str) {
+    let path = root().join(file);
     let doc = std::fs::read_to_string(&path).unwrap();
     let (open, close) = (
         format!("<!-- table:{name} -->\n"),
         format!("<!-- /table:{name} -->"),
     );
-    let start = doc.find(&open).expect("the section's opening marker") + open.len();
-    let end = doc.find(&close).expect("the section's closing marker");
+    let start = doc
+        .find(&open)
+        .unwrap_or_else(|| panic!("{file}: no {open:?} marker"))
+        + open.len();
+    let end = doc
+        .find(&close)
+        .unwrap_or_else(|| panic!("{file}: no {close:?} marker"));
     if std::env::var_os("STYLEGESTURES_BLESS").is_some() {
         let new = format!("{}{body}{}", &doc[..start], &doc[end..]);
         std::fs::write(&path, new).unwrap();
@@ -67,7 +83,7 @@ pub fn check_doc_section(name: &str, body: &str) {
             }
         }
         panic!(
-            "docs/bad-input.md ({name}) no longer shows what the commands print; rerun with \
+            "{file} ({name}) no longer shows what the commands print; rerun with \
              STYLEGESTURES_BLESS=1 if the change is meant:\n{diff}"
         );
     }

@@ -97,6 +97,11 @@ enum Command {
         /// jitter of motion capture.
         #[arg(long, default_value_t = demo::DEFAULT_POSE_NOISE_DEG)]
         pose_noise_deg: f64,
+        /// Also vary gesture speed and spatial extent per phrase (recorded in
+        /// manifest.json), for style models of hand velocity or radius (`style =
+        /// "velocity"` or `"radius"`); the ready pose varies hand height either way.
+        #[arg(long)]
+        style_variation: bool,
     },
     /// Likelihood (bits per frame, per sequence) of poses X (B x D x T .npy) given COND
     /// (B x cond x T), from a training run folder / checkpoint file or a weight blob.
@@ -185,6 +190,7 @@ fn run(cli: Cli) -> Result<()> {
             sample_rate,
             procedural,
             pose_noise_deg,
+            style_variation,
         } => {
             let opts = demo::DemoOptions {
                 files,
@@ -193,6 +199,7 @@ fn run(cli: Cli) -> Result<()> {
                 sample_rate,
                 force_procedural: procedural,
                 pose_noise_deg,
+                style_variation,
             };
             let r = demo::make_demo_data(&dir, &opts)?;
             eprintln!(

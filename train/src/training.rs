@@ -60,6 +60,9 @@ impl BatchSource for DatasetSource<'_> {
             .map(|b| self.convert(b))
             .collect()
     }
+    fn pose_step_std(&self) -> Vec<f32> {
+        self.dataset.pose_step_std()
+    }
 }
 
 /// What a run needs besides its checkpoint to become a blob: written to `RUN/data.json`.

@@ -25,6 +25,7 @@ fn opts(seed: u64, force_procedural: bool) -> DemoOptions {
         // The motion checks below are on the generated gestures; the capture noise has its
         // own test.
         pose_noise_deg: 0.0,
+        style_variation: false,
     }
 }
 
@@ -435,5 +436,107 @@ fn default_set_timing() {
         r.espeak_version,
         (fig.phrase_motion / fig.phrase_frames.max(1) as f64)
             / (fig.pause_motion / fig.pause_frames.max(1) as f64).max(1e-12)
+    );
+}
+
+/// Spearman rank correlation (no ties expected in continuous draws).
+fn spearman(x: &[f64], y: &[f64]) -> f64 {
+    let rank = |v: &[f64]| -> Vec<f64> {
+        let mut idx: Vec<usize> = (0..v.len()).collect();
+        idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+        let mut r = vec![0.0; v.len()];
+        for (k, &i) in idx.iter().enumerate() {
+            r[i] = k as f64;
+        }
+        r
+    };
+    let (rx, ry) = (rank(x), rank(y));
+    let n = x.len() as f64;
+    let m = (n - 1.0) / 2.0;
+    let cov: f64 = rx.iter().zip(&ry).map(|(a, b)| (a - m) * (b - m)).sum();
+    let var: f64 = rx.iter().map(|a| (a - m) * (a - m)).sum();
+    cov / var
+}
+
+#[test]
+fn style_variation_shows_in_hand_speed_and_reach_and_leaves_the_audio_alone() {
+    use stylegestures::motion::style::{style_feature, Style};
+    let base = DemoOptions {
+        files: 10,
+        seconds_per_file: 30.0,
+        seed: 21,
+        force_procedural: true,
+        pose_noise_deg: 0.0,
+        ..DemoOptions::default()
+    };
+    let styled = DemoOptions {
+        style_variation: true,
+        ..base.clone()
+    };
+    let (plain_dir, styled_dir) = (
+        tempfile::tempdir().expect("tmp"),
+        tempfile::tempdir().expect("tmp"),
+    );
+    make_demo_data(plain_dir.path(), &base).expect("plain");
+    make_demo_data(styled_dir.path(), &styled).expect("styled");
+    let manifest = |d: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("manifest.json")).expect("manifest"))
+            .expect("manifest parses")
+    };
+    let plain = manifest(plain_dir.path());
+    assert!(
+        !plain.to_string().contains("\"speed\""),
+        "without --style-variation the manifest records no speed"
+    );
+    let (mut speed, mut extent, mut velocity, mut radius) = (vec![], vec![], vec![], vec![]);
+    for e in manifest(styled_dir.path())["entries"]
+        .as_array()
+        .expect("entries")
+    {
+        let name = e["name"].as_str().expect("name");
+        let wav = |d: &Path| std::fs::read(d.join(format!("audio/{name}.wav"))).expect("wav");
+        assert_eq!(
+            wav(plain_dir.path()),
+            wav(styled_dir.path()),
+            "{name}: audio changed"
+        );
+        let bvh = Bvh::from_file(styled_dir.path().join(format!("bvh/{name}.bvh"))).expect("bvh");
+        let fps = 1.0 / bvh.frame_time;
+        let v = style_feature(&bvh, Style::Velocity).expect("velocity");
+        let r = style_feature(&bvh, Style::Radius).expect("radius");
+        for p in e["phrases"].as_array().expect("phrases") {
+            let (s, t) = (
+                p["speed"].as_f64().expect("speed"),
+                p["extent"].as_f64().expect("extent"),
+            );
+            assert!(
+                (0.5..=2.0).contains(&s) && (0.5..=1.6).contains(&t),
+                "{s} {t}"
+            );
+            let a = (p["start_s"].as_f64().unwrap() * fps) as usize;
+            let b = ((p["end_s"].as_f64().unwrap() * fps) as usize).min(v.len());
+            if b < a + fps as usize {
+                continue; // under a second: mostly the rise to the ready pose
+            }
+            let mean = |x: &[f64]| x[a..b].iter().sum::<f64>() / (b - a) as f64;
+            speed.push(s);
+            extent.push(t);
+            velocity.push(mean(&v));
+            radius.push(mean(&r));
+        }
+    }
+    // Two standard errors of a rank correlation under no relation.
+    let n = speed.len();
+    let chance = 2.0 / ((n - 1) as f64).sqrt();
+    let (cv, cr) = (spearman(&speed, &velocity), spearman(&extent, &radius));
+    eprintln!("{n} phrases: speed ~ hand velocity {cv:.2}, extent ~ hand radius {cr:.2} (chance {chance:.2})");
+    assert!(n >= 20, "only {n} phrases");
+    assert!(
+        cv > chance,
+        "hand velocity does not follow the drawn speed: {cv:.2}"
+    );
+    assert!(
+        cr > chance,
+        "hand radius does not follow the drawn extent: {cr:.2}"
     );
 }

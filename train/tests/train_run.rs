@@ -26,6 +26,8 @@ fn tiny_cfg() -> TrainConfig {
         sample_every: 0,
         progress: false,
         seed: 11,
+        // Draws from the same generator as the batches: resume must carry them too.
+        pose_noise: 0.5,
         ..TrainConfig::default()
     }
 }
@@ -234,6 +236,9 @@ impl BatchSource for Learnable {
     }
     fn validation_batches(&self, batch: usize) -> Vec<TrainBatch> {
         vec![self.make(&mut Pcg32::new(99), batch)]
+    }
+    fn pose_step_std(&self) -> Vec<f32> {
+        vec![1.0; 6]
     }
 }
 

@@ -384,6 +384,26 @@ impl Dataset {
         }
     }
 
+    /// Per pose channel, the root mean square of the standardised pose's change from one
+    /// frame to the next over the training sequences (the unit of `pose_noise`; at least
+    /// [`STD_FLOOR`] so a still channel still gets some).
+    pub fn pose_step_std(&self) -> Vec<f32> {
+        let d = self.pose_dim();
+        let mut sum = vec![0f64; d];
+        let mut n = 0usize;
+        for s in &self.train {
+            for pair in s.pose.chunks_exact(d).collect::<Vec<_>>().windows(2) {
+                for (acc, (a, b)) in sum.iter_mut().zip(pair[0].iter().zip(pair[1])) {
+                    *acc += ((b - a) as f64).powi(2);
+                }
+                n += 1;
+            }
+        }
+        sum.iter()
+            .map(|&v| (v / n.max(1) as f64).sqrt().max(STD_FLOOR) as f32)
+            .collect()
+    }
+
     /// Standardised control frames (frames x C, row-major) of `audio`, computed as for the
     /// training data (resampled to `config.sample_rate`, the StyleGestures mel recipe).
     pub fn control_for_audio(&self, audio: &Audio) -> Result<Vec<f32>> {

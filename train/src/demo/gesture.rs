@@ -12,6 +12,14 @@
 //!   abduction 0-14, humeral twist 0-20, extra elbow flexion 35-70, wrist -5..10 / -5..5), the
 //!   minimum time between strokes (0.3-0.6 s) and an amplitude scale (0.8-1.2).
 //!
+//! With style variation ([`generate`]'s `vary_style`, `make-demo-data --style-variation`), each
+//! phrase also draws a gesture speed (log-uniform 0.5-2: stroke rise times and the minimum
+//! time between strokes divided by it) and a spatial extent (0.5-1.6: the ready pose's and the
+//! strokes' shoulder flexion and abduction times it, and the ready pose's abduction 25 deg per
+//! unit above 1 more, at least 0), so that hand
+//! velocity (MG-V) and radius (MG-R) vary on purpose, as hand height (MG-H) already does with
+//! the ready pose. Without it no draw is made and the data are those of earlier versions.
+//!
 //! Timing: the active hands rise to the ready pose from 0.2 s before the phrase starts, hold it
 //! until 0.2 s after it ends (or through a pause shorter than 0.5 s before the next phrase
 //! using that hand) and return to rest otherwise; these targets are smoothed by two cascaded
@@ -115,6 +123,9 @@ const ANTICIPATION_S: f64 = 0.2;
 /// Degrees per unit of loudness drive, per arm parameter (see the module doc).
 const DRIVE_DEG: ArmPose = [10.0, 6.0, 0.0, 18.0, 6.0, 0.0];
 
+/// Extra ready-pose abduction per unit of extent above 1 (style variation), degrees.
+const EXTENT_ABD_DEG: f64 = 25.0;
+
 /// Arm parameters, degrees: shoulder flexion (forward), abduction (sideways), humeral twist,
 /// extra elbow flexion, wrist flexion, wrist deviation.
 type ArmPose = [f64; 6];
@@ -143,7 +154,33 @@ pub struct PhraseGesture {
     pub shape: StrokeShape,
     pub ready_pose_deg: [f64; 6],
     pub min_stroke_gap_s: f64,
+    /// Style variation: gesture speed (stroke time constants divided by it) and spatial extent
+    /// (shoulder flexion and abduction times it, more ready abduction); `None` without
+    /// `vary_style`.
+    pub style: Option<GestureStyle>,
     pub strokes: Vec<Stroke>,
+}
+
+/// A phrase's drawn gesture speed and extent (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GestureStyle {
+    pub speed: f64,
+    pub extent: f64,
+}
+
+impl GestureStyle {
+    const NEUTRAL: GestureStyle = GestureStyle {
+        speed: 1.0,
+        extent: 1.0,
+    };
+
+    /// Scales the shoulder flexion and abduction of `pose` by the extent (how far the upper
+    /// arm reaches out from the body).
+    fn widen(self, mut pose: ArmPose) -> ArmPose {
+        pose[FLEX] *= self.extent;
+        pose[ABD] *= self.extent;
+        pose
+    }
 }
 
 /// The audio facts the generator needs, per motion frame.
@@ -213,8 +250,8 @@ fn joint(skel: &Bvh, name: &str) -> Result<usize> {
         .ok_or_else(|| anyhow!("skeleton has no joint '{name}'"))
 }
 
-/// Draws a phrase's gesture choices.
-fn choose(rng: &mut Pcg32) -> PhraseGesture {
+/// Draws a phrase's gesture choices (the style draws come last, and only with `vary_style`).
+fn choose(rng: &mut Pcg32, vary_style: bool) -> PhraseGesture {
     let u = rng.uniform();
     let hands = if u < 0.4 {
         Hands::Right
@@ -232,18 +269,30 @@ fn choose(rng: &mut Pcg32) -> PhraseGesture {
         uniform(rng, -5.0, 10.0),
         uniform(rng, -5.0, 5.0),
     ];
+    let min_stroke_gap_s = uniform(rng, 0.3, 0.6);
+    let style = vary_style.then(|| GestureStyle {
+        speed: uniform(rng, 0.5f64.ln(), 2.0f64.ln()).exp(),
+        extent: uniform(rng, 0.5, 1.6),
+    });
+    let st = style.unwrap_or(GestureStyle::NEUTRAL);
+    let mut ready = st.widen(ready_pose_deg);
+    if style.is_some() {
+        // Wide gestures also hold the elbows out from the body.
+        ready[ABD] = (ready[ABD] + EXTENT_ABD_DEG * (st.extent - 1.0)).max(0.0);
+    }
     PhraseGesture {
         hands,
         shape,
-        ready_pose_deg,
-        min_stroke_gap_s: uniform(rng, 0.3, 0.6),
+        ready_pose_deg: ready,
+        min_stroke_gap_s: min_stroke_gap_s / st.speed,
+        style,
         strokes: Vec::new(),
     }
 }
 
-/// Stroke displacement of the arm parameters for `shape` at kernel time `d`, amplitude `a`.
-fn stroke_delta(shape: StrokeShape, d: f64, a: f64) -> ArmPose {
-    let tau = shape.tau();
+/// Stroke displacement of the arm parameters for `shape` at kernel time `d`, amplitude `a`,
+/// with kernel time constant `tau`.
+fn stroke_delta(shape: StrokeShape, d: f64, a: f64, tau: f64) -> ArmPose {
     let p = kernel(d, tau);
     let mut out = [0.0; 6];
     match shape {
@@ -279,6 +328,7 @@ pub fn generate(
     audio: &AudioTrack,
     fps: f64,
     frames: usize,
+    vary_style: bool,
     rng: &mut Pcg32,
 ) -> Result<(Bvh, Vec<PhraseGesture>)> {
     let nc = skel.num_channels;
@@ -306,7 +356,8 @@ pub fn generate(
     let frame_of = |t: f64| ((t * fps).round().max(0.0) as usize).min(frames);
 
     // Per-phrase choices.
-    let mut gestures: Vec<PhraseGesture> = phrases.iter().map(|_| choose(rng)).collect();
+    let mut gestures: Vec<PhraseGesture> =
+        phrases.iter().map(|_| choose(rng, vary_style)).collect();
 
     // Ready-pose targets and activation per side.
     let mut target = [vec![[0f64; 6]; frames], vec![[0f64; 6]; frames]];
@@ -366,7 +417,8 @@ pub fn generate(
             gap,
         );
         let scale = uniform(rng, 0.8, 1.2);
-        let tau = g.shape.tau();
+        let st = g.style.unwrap_or(GestureStyle::NEUTRAL);
+        let tau = g.shape.tau() / st.speed;
         for o in onsets {
             let amp =
                 ((o.loudness_db + 42.0) / 30.0).clamp(0.15, 1.0) * scale * uniform(rng, 0.85, 1.15);
@@ -376,7 +428,7 @@ pub fn generate(
             let fb = frame_of(t0 + 12.0 * tau);
             for f in fa..fb {
                 let d = t_of(f) - t0;
-                let dv = stroke_delta(g.shape, d, amp);
+                let dv = st.widen(stroke_delta(g.shape, d, amp, tau));
                 for (side, d_side) in delta.iter_mut().enumerate() {
                     if g.hands.uses(side) {
                         if let Some(cell) = d_side.get_mut(f) {

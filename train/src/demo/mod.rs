@@ -67,6 +67,10 @@ pub struct DemoOptions {
     /// channels are exact sines that a flow can predict to arbitrary precision, and training
     /// spends its steps on that instead of on the speech-driven strokes.
     pub pose_noise_deg: f64,
+    /// Draw a gesture speed and spatial extent per phrase besides the ready pose (for style
+    /// models of hand velocity and radius; off by default, so the bundled data stay as they
+    /// were). See [`gesture`].
+    pub style_variation: bool,
 }
 
 impl Default for DemoOptions {
@@ -78,6 +82,7 @@ impl Default for DemoOptions {
             sample_rate: 16000,
             force_procedural: false,
             pose_noise_deg: DEFAULT_POSE_NOISE_DEG,
+            style_variation: false,
         }
     }
 }
@@ -143,6 +148,11 @@ struct PhraseJson {
     stroke_shape: &'static str,
     ready_pose_deg: [f64; 6],
     min_stroke_gap_s: f64,
+    /// Only with style variation.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    speed: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    extent: Option<f64>,
     strokes: Vec<StrokeJson>,
 }
 
@@ -300,8 +310,15 @@ fn make_file(ctx: &Ctx, i: usize) -> FileResult {
         strength: &strength,
         noise_db,
     };
-    let (mut bvh, gestures) =
-        gesture::generate(&ctx.skel, &times, &track, FPS, frames, &mut gesture_rng)?;
+    let (mut bvh, gestures) = gesture::generate(
+        &ctx.skel,
+        &times,
+        &track,
+        FPS,
+        frames,
+        opts.style_variation,
+        &mut gesture_rng,
+    )?;
     let mut capture_rng = Pcg32::new(stream_seed(opts.seed, i, 3));
     gesture::add_measurement_noise(&mut bvh, opts.pose_noise_deg, &mut capture_rng);
 
@@ -335,6 +352,8 @@ fn make_file(ctx: &Ctx, i: usize) -> FileResult {
                 stroke_shape: g.shape.name(),
                 ready_pose_deg: g.ready_pose_deg.map(r4),
                 min_stroke_gap_s: r4(g.min_stroke_gap_s),
+                speed: g.style.map(|st| r4(st.speed)),
+                extent: g.style.map(|st| r4(st.extent)),
                 strokes: g
                     .strokes
                     .iter()
@@ -650,7 +669,7 @@ Offsets from the skeleton's neutral pose (arms down):\n\
 5. Always: slow idle sway of hips, spine, neck and head (0.04-0.35 Hz, up to ~3 deg), breathing\n\
    in shoulders and chest, and a slight forward lean while speaking. In pauses this idle motion\n\
    is all that moves; the hands rest.\n\
-6. Arm angles are soft-limited to +-85 deg of neutral.\n\
+{style}6. Arm angles are soft-limited to +-85 deg of neutral.\n\
 7. Capture noise: white Gaussian noise of {noise} deg (standard deviation) on every rotation\n\
    channel of every frame, as a motion-capture solve has (the idle channels would otherwise be\n\
    exact sines, predictable to any precision).\n\
@@ -664,5 +683,15 @@ Same seed, same files, bit for bit (given the same espeak-ng version).\n",
         held = heldout.join(", "),
         nsent = speech::SENTENCES.len(),
         noise = opts.pose_noise_deg,
+        style = if opts.style_variation {
+            "5b. Style variation (`--style-variation`): each phrase also draws a gesture speed\n   \
+             (log-uniform 0.5-2; stroke rise times and the minimum time between strokes are\n   \
+             divided by it) and a spatial extent (0.5-1.6; the ready pose's and the strokes'\n   \
+             shoulder flexion and abduction are multiplied by it, and the ready pose's\n   \
+             abduction gets 25 deg per unit above 1 more, at least 0), both in `manifest.json`\n   \
+             (`speed`, `extent`; the ready pose recorded is the scaled one).\n"
+        } else {
+            ""
+        },
     )
 }

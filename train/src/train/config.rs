@@ -77,6 +77,12 @@ pub struct TrainConfig {
     /// generated distribution. Above 0: `exp(b * tanh(h / b))` with this bound `b` (at most
     /// 10), which can narrow it too (an extension of the reference; the blob records it).
     pub coupling_bound: f64,
+    /// Gaussian noise added to the past poses of the conditioning in training (never to the
+    /// target, never in validation or synthesis), per channel this many times that channel's
+    /// frame-to-frame standard deviation in the training data. 0 (default, as the reference):
+    /// none. The model then learns to continue from slightly wrong past poses, as it must at
+    /// synthesis from its own samples (see docs/training.md).
+    pub pose_noise: f64,
     // optimisation
     /// Total optimisation steps.
     pub steps: u64,
@@ -134,6 +140,7 @@ impl Default for TrainConfig {
             allow_missing_joints: false,
             style: None,
             coupling_bound: 0.0,
+            pose_noise: 0.0,
             steps: 80_000,
             lr: 1.5e-3,
             warmup: 3000,
@@ -324,6 +331,10 @@ impl TrainConfig {
             (0.0..=10.0).contains(&self.coupling_bound),
             "coupling_bound must be 0 (the reference's sigmoid) or in (0, 10]"
         );
+        anyhow::ensure!(
+            (0.0..=100.0).contains(&self.pose_noise),
+            "pose_noise must be in [0, 100] (times each channel's frame-to-frame std)"
+        );
         anyhow::ensure!(self.lr_floor >= 0.0, "lr_floor must not be negative");
         anyhow::ensure!(self.eps > 0.0, "eps must be positive");
         anyhow::ensure!(
@@ -393,5 +404,32 @@ impl TrainConfig {
             && (self.prior == PriorKind::Normal || self.df == other.df)
             && self.seqlen == other.seqlen
             && self.lookahead == other.lookahead
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pose_noise_must_be_a_sane_multiple() {
+        let ok = TrainConfig::from_toml_str("pose_noise = 0.25").unwrap();
+        assert_eq!(ok.pose_noise, 0.25);
+        ok.validate().unwrap();
+        assert_eq!(TrainConfig::default().pose_noise, 0.0);
+        for bad in [
+            "pose_noise = -0.1",
+            "pose_noise = nan",
+            "pose_noise = 1000.0",
+        ] {
+            let e = TrainConfig::from_toml_str(bad)
+                .unwrap()
+                .validate()
+                .unwrap_err();
+            assert!(
+                e.to_string().contains("pose_noise must be in [0, 100]"),
+                "{bad}: {e}"
+            );
+        }
     }
 }

@@ -50,6 +50,37 @@ pub trait BatchSource {
     fn train_batch(&self, rng: &mut Pcg32, batch: usize) -> TrainBatch;
     /// The held-out batches (deterministic, the same on every call).
     fn validation_batches(&self, batch: usize) -> Vec<TrainBatch>;
+    /// Per pose channel, the standard deviation of the change from one frame to the next in
+    /// the training data (the unit of `pose_noise`).
+    fn pose_step_std(&self) -> Vec<f32>;
+}
+
+/// Adds `k * step_std[c] * N(0, 1)` to every past-pose value of `cond` (channel `c` of each
+/// of the `seqlen` slots), one draw per value in (item, slot, channel, frame) order; no draws
+/// when `k` is 0.
+pub fn apply_pose_noise(
+    b: &mut TrainBatch,
+    seqlen: usize,
+    k: f64,
+    step_std: &[f32],
+    rng: &mut Pcg32,
+) {
+    if k <= 0.0 || step_std.len() != b.pose_dim {
+        return;
+    }
+    let (d, t) = (b.pose_dim, b.frames);
+    let mut spare = None;
+    for item in 0..b.batch {
+        for slot in 0..seqlen {
+            for (c, &sd) in step_std.iter().enumerate() {
+                let row = (item * b.cond_dim + slot * d + c) * t;
+                let scale = (k * sd as f64) as f32;
+                for v in &mut b.cond[row..row + t] {
+                    *v += scale * rng.normal(&mut spare);
+                }
+            }
+        }
+    }
 }
 
 /// Zeroes each of the `seqlen` past-pose slots of `cond` independently per (item, slot,
@@ -129,5 +160,61 @@ impl BatchSource for RandomSource {
     fn validation_batches(&self, batch: usize) -> Vec<TrainBatch> {
         let mut rng = Pcg32::new(0x0056_414c_4944);
         vec![self.batch(&mut rng, batch)]
+    }
+    fn pose_step_std(&self) -> Vec<f32> {
+        // Differences of independent standard normals.
+        vec![std::f32::consts::SQRT_2; self.pose_dim]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn batch(rng: &mut Pcg32) -> TrainBatch {
+        RandomSource {
+            pose_dim: 3,
+            control_dim: 2,
+            cond_dim: 2 * 3 + 2 * 2,
+            frames: 500,
+        }
+        .batch(rng, 4)
+    }
+
+    #[test]
+    fn pose_noise_perturbs_only_the_past_poses_by_the_asked_amount() {
+        let clean = batch(&mut Pcg32::new(1));
+        let step_std = [0.5f32, 1.0, 2.0];
+        let mut noisy = clean.clone();
+        let mut rng = Pcg32::new(2);
+        apply_pose_noise(&mut noisy, 2, 0.3, &step_std, &mut rng);
+        assert_eq!(noisy.x, clean.x, "the target must stay clean");
+        let t = clean.frames;
+        for item in 0..clean.batch {
+            for row in 0..clean.cond_dim {
+                let at = (item * clean.cond_dim + row) * t;
+                let d: Vec<f64> = (at..at + t)
+                    .map(|i| (noisy.cond[i] - clean.cond[i]) as f64)
+                    .collect();
+                let sd = (d.iter().map(|v| v * v).sum::<f64>() / t as f64).sqrt();
+                if row < 2 * 3 {
+                    // 500 draws: the sample sd is within ~3% (1 / sqrt(2 * 500)) of the
+                    // asked one; 15% is five of those.
+                    let want = 0.3 * step_std[row % 3] as f64;
+                    assert!(
+                        (sd - want).abs() < 0.15 * want,
+                        "row {row}: sd {sd}, want {want}"
+                    );
+                } else {
+                    assert_eq!(sd, 0.0, "control row {row} changed");
+                }
+            }
+        }
+        // No noise asked: nothing changes and nothing is drawn.
+        let mut same = clean.clone();
+        let mut quiet = Pcg32::new(3);
+        apply_pose_noise(&mut same, 2, 0.0, &step_std, &mut quiet);
+        assert_eq!(same.cond, clean.cond);
+        assert_eq!(quiet.to_state(), Pcg32::new(3).to_state());
     }
 }

@@ -16,8 +16,8 @@ use super::checkpoint::{
 };
 use super::config::{TrainConfig, TrainDevice};
 use super::data::{
-    apply_pose_dropout, mask_validation_batches, BatchSource, RandomSource, TrainBatch,
-    VALIDATION_MASK_SEED,
+    apply_pose_dropout, apply_pose_noise, mask_validation_batches, BatchSource, RandomSource,
+    TrainBatch, VALIDATION_MASK_SEED,
 };
 use super::init::init_params;
 use super::model::{read, TrainFlow};
@@ -234,6 +234,7 @@ pub fn train(
         cfg.pose_dropout,
         VALIDATION_MASK_SEED,
     );
+    let step_std = source.pose_step_std();
     let clip_value = cfg.effective_clip_value();
     let clip_norm = cfg.effective_clip_norm();
 
@@ -287,6 +288,7 @@ pub fn train(
     while step < cfg.steps {
         let mut batch = source.train_batch(&mut rng, cfg.batch_size);
         apply_pose_dropout(&mut batch, cfg.seqlen, cfg.pose_dropout, &mut rng);
+        apply_pose_noise(&mut batch, cfg.seqlen, cfg.pose_noise, &step_std, &mut rng);
         let (x, c) = batch_tensors(&model, &batch, &dev)?;
         if !model.initialised() {
             model.data_init(x.clone(), c.clone());
