@@ -1,17 +1,16 @@
-//! The bundled style model (models/style-height.sgw) follows its style control on speech it
-//! never saw (examples/speech.wav, CMU ARCTIC): synthesised at the 15%, 50% and 85% quantiles
-//! of its training hand heights, the generated right hand is higher at each step up, and the
-//! step from 15% to 85% is at least half the training data's own (see docs/training.md,
-//! "The style model").
+//! The bundled style models (models/style-height.sgw, models/style-velocity.sgw) follow their
+//! style control on speech they never saw (examples/speech.wav, CMU ARCTIC): synthesised at
+//! the 15%, 50% and 85% quantiles of their training values, the generated hands are higher
+//! (faster) at each step up, and the step from 15% to 85% is at least half the training
+//! data's own (see docs/training.md, "The style models").
 
 use std::path::Path;
 use stylegestures::flow::style_response::style_response;
 use stylegestures::flow::synthesis::model;
 
-#[test]
-fn the_hands_follow_the_height_control_on_unseen_speech() {
+fn check_follows(file: &str, what: &str) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let bytes = std::fs::read(root.join("models/style-height.sgw")).unwrap();
+    let bytes = std::fs::read(root.join(file)).unwrap();
     let m = model(&bytes).unwrap();
     let results = style_response(
         &m,
@@ -20,17 +19,32 @@ fn the_hands_follow_the_height_control_on_unseen_speech() {
         m.default_temperature(),
     )
     .unwrap();
+    assert_eq!(results.len(), 3);
     for r in &results {
         eprintln!(
-            "seed {}: hand height at 15/50/85%: {:.2} {:.2} {:.2} (training {:.2} {:.2} {:.2}), response {:.2}",
+            "{file} seed {}: {what} at 15/50/85%: {:.3} {:.3} {:.3} (training {:.3} {:.3} {:.3}), response {:.2}",
             r.seed, r.generated[0], r.generated[1], r.generated[2], r.training[0], r.training[1], r.training[2], r.response
         );
-        assert!(r.ordered, "seed {}: 15% < 50% < 85% in the motion", r.seed);
+        assert!(
+            r.ordered,
+            "{file} seed {}: 15% < 50% < 85% in the motion",
+            r.seed
+        );
         assert!(
             r.response >= 0.5,
-            "seed {}: the motion moves {:.2} of the data's 15-85% spread (want >= 0.5)",
+            "{file} seed {}: the motion moves {:.2} of the data's 15-85% spread (want >= 0.5)",
             r.seed,
             r.response
         );
     }
+}
+
+#[test]
+fn the_hands_follow_the_height_control_on_unseen_speech() {
+    check_follows("models/style-height.sgw", "hand height");
+}
+
+#[test]
+fn the_hands_follow_the_velocity_control_on_unseen_speech() {
+    check_follows("models/style-velocity.sgw", "hand speed");
 }

@@ -422,10 +422,7 @@ mod tests {
             "pose_noise = nan",
             "pose_noise = 1000.0",
         ] {
-            let e = TrainConfig::from_toml_str(bad)
-                .unwrap()
-                .validate()
-                .unwrap_err();
+            let e = TrainConfig::from_toml_str(bad).unwrap_err();
             assert!(
                 e.to_string().contains("pose_noise must be in [0, 100]"),
                 "{bad}: {e}"
