@@ -1,8 +1,8 @@
-//! The bundled style models (models/style-height.sgw, models/style-velocity.sgw) follow their
-//! style control on speech they never saw (examples/speech.wav, CMU ARCTIC): synthesised at
-//! the 15%, 50% and 85% quantiles of their training values, the generated hands are higher
-//! (faster) at each step up, and the step from 15% to 85% is at least half the training
-//! data's own (see docs/training.md, "The style models").
+//! The bundled style model (models/style-height.sgw) follows its style control on speech it
+//! never saw (examples/speech.wav, CMU ARCTIC): synthesised at the 15%, 50% and 85% quantiles
+//! of its training values, the generated right hand is higher at each step up, and the step
+//! from 15% to 85% is at least half the training data's own (see docs/training.md, "The style
+//! model").
 
 use std::path::Path;
 use stylegestures::flow::style_response::style_response;
@@ -42,9 +42,4 @@ fn check_follows(file: &str, what: &str) {
 #[test]
 fn the_hands_follow_the_height_control_on_unseen_speech() {
     check_follows("models/style-height.sgw", "hand height");
-}
-
-#[test]
-fn the_hands_follow_the_velocity_control_on_unseen_speech() {
-    check_follows("models/style-velocity.sgw", "hand speed");
 }
