@@ -386,14 +386,15 @@ impl Dataset {
 
     /// Per pose channel, the root mean square of the standardised pose's change from one
     /// frame to the next over the training sequences (the unit of `pose_noise`; at least
-    /// [`STD_FLOOR`] so a still channel still gets some).
+    /// [`STD_FLOOR`]).
     pub fn pose_step_std(&self) -> Vec<f32> {
         let d = self.pose_dim();
         let mut sum = vec![0f64; d];
         let mut n = 0usize;
         for s in &self.train {
-            for pair in s.pose.chunks_exact(d).collect::<Vec<_>>().windows(2) {
-                for (acc, (a, b)) in sum.iter_mut().zip(pair[0].iter().zip(pair[1])) {
+            let frames = s.pose.chunks_exact(d);
+            for (prev, next) in frames.clone().zip(frames.skip(1)) {
+                for (acc, (a, b)) in sum.iter_mut().zip(prev.iter().zip(next)) {
                     *acc += ((b - a) as f64).powi(2);
                 }
                 n += 1;

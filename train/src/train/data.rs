@@ -57,7 +57,7 @@ pub trait BatchSource {
 
 /// Adds `k * step_std[c] * N(0, 1)` to every past-pose value of `cond` (channel `c` of each
 /// of the `seqlen` slots), one draw per value in (item, slot, channel, frame) order; no draws
-/// when `k` is 0.
+/// when `k` is 0. `step_std` has one value per pose channel (the training loop checks).
 pub fn apply_pose_noise(
     b: &mut TrainBatch,
     seqlen: usize,

@@ -235,6 +235,12 @@ pub fn train(
         VALIDATION_MASK_SEED,
     );
     let step_std = source.pose_step_std();
+    ensure!(
+        step_std.len() == source.pose_dim(),
+        "the data source gives {} frame-to-frame deviations for {} pose channels",
+        step_std.len(),
+        source.pose_dim()
+    );
     let clip_value = cfg.effective_clip_value();
     let clip_norm = cfg.effective_clip_norm();
 
