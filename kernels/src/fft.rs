@@ -42,35 +42,106 @@ fn twiddle(table: &[f32], k: usize) -> (f32, f32) {
     }
 }
 
-/// In-place radix-2 complex FFT of `buf.len() / 2` interleaved (re, im) points, for the real
-/// length `N = buf.len()`; `table` is [`fill_cos_table`]'s for that `N`.
+/// In-place complex FFT of `buf.len() / 2` interleaved (re, im) points, for the real length
+/// `N = buf.len()`; `table` is [`fill_cos_table`]'s for that `N`.
+///
+/// Radix-2 decimation in time, with the stages taken two at a time (one pass over the data
+/// per pair, and each twiddle looked up once per pass instead of once per butterfly). A pair
+/// does exactly the butterflies of its two radix-2 stages, with the same twiddles, so the
+/// result is the same bits as one radix-2 stage after another.
 pub fn fft(buf: &mut [f32], table: &[f32]) {
     let m = buf.len() / 2;
     if m < 2 || table.len() != cos_table_len(buf.len()) {
         return;
     }
     bit_reverse(buf, m);
-    let q = table.len() - 1;
     let mut len = 2;
-    while len <= m {
-        let half = len / 2;
-        // W_len^j = W_N^(j * N / len): index k = j * stride runs over 0..N/2; the first
-        // quarter-wave branch holds for j <= split.
-        let stride = 2 * m / len;
-        let split = (q / stride).min(half - 1);
-        for block in buf.chunks_exact_mut(2 * len) {
-            let (a, b) = block.split_at_mut(len);
-            for j in 0..=split {
-                let k = j * stride;
-                butterfly(a, b, j, table[k], -table[q - k]);
-            }
-            for j in split + 1..half {
-                let k = j * stride;
-                butterfly(a, b, j, -table[2 * q - k], -table[k - q]);
-            }
-        }
+    if m.trailing_zeros() % 2 == 1 {
+        radix2_stage(buf, table, len);
         len *= 2;
     }
+    while 2 * len <= m {
+        radix2_stage_pair(buf, table, len);
+        len *= 4;
+    }
+}
+
+/// The twiddle `W_len^j = exp(-2πij / len)` of butterfly `j < len / 2` in the stage whose
+/// blocks hold `len` complex points, as (re, im) from the quarter-wave table.
+#[inline(always)]
+fn stage_twiddle(table: &[f32], m: usize, len: usize, j: usize) -> (f32, f32) {
+    // W_len^j = W_N^(j * N / len): index k = j * stride runs over 0..N/2; the first
+    // quarter-wave branch holds for j <= split.
+    let q = table.len() - 1;
+    let stride = 2 * m / len;
+    let split = (q / stride).min(len / 2 - 1);
+    let k = j * stride;
+    if j <= split {
+        (table[k], -table[q - k])
+    } else {
+        (-table[2 * q - k], -table[k - q])
+    }
+}
+
+/// One radix-2 stage: blocks of `len` complex points.
+fn radix2_stage(buf: &mut [f32], table: &[f32], len: usize) {
+    let m = buf.len() / 2;
+    let half = len / 2;
+    for j in 0..half {
+        let (wr, wi) = stage_twiddle(table, m, len, j);
+        for block in buf.chunks_exact_mut(2 * len) {
+            let (a, b) = block.split_at_mut(len);
+            butterfly(a, b, j, wr, wi);
+        }
+    }
+}
+
+/// The radix-2 stages of `len` and `2 len` points per block in one pass: for each 2 len
+/// block and `j < len / 2`, the four points `j`, `j + len/2`, `j + len` and `j + 3 len/2`
+/// go through their two first-stage butterflies and then their two second-stage ones.
+fn radix2_stage_pair(buf: &mut [f32], table: &[f32], len: usize) {
+    let m = buf.len() / 2;
+    let half = len / 2;
+    for j in 0..half {
+        let w1 = stage_twiddle(table, m, len, j);
+        let w2 = stage_twiddle(table, m, 2 * len, j);
+        let w3 = stage_twiddle(table, m, 2 * len, j + half);
+        for block in buf.chunks_exact_mut(4 * len) {
+            let (p0, p1) = (2 * j, 2 * (j + half));
+            let (p2, p3) = (p0 + 2 * len, p1 + 2 * len);
+            let (y0, y1) = bfly(point(block, p0), point(block, p1), w1);
+            let (y2, y3) = bfly(point(block, p2), point(block, p3), w1);
+            let (z0, z2) = bfly(y0, y2, w2);
+            let (z1, z3) = bfly(y1, y3, w3);
+            set_point(block, p0, z0);
+            set_point(block, p1, z1);
+            set_point(block, p2, z2);
+            set_point(block, p3, z3);
+        }
+    }
+}
+
+#[inline(always)]
+fn point(buf: &[f32], i: usize) -> (f32, f32) {
+    (buf[i], buf[i + 1])
+}
+
+#[inline(always)]
+fn set_point(buf: &mut [f32], i: usize, (re, im): (f32, f32)) {
+    buf[i] = re;
+    buf[i + 1] = im;
+}
+
+/// `(a + w b, a - w b)`, with the products and sums of [`butterfly`].
+#[inline(always)]
+fn bfly(
+    (ar, ai): (f32, f32),
+    (br, bi): (f32, f32),
+    (wr, wi): (f32, f32),
+) -> ((f32, f32), (f32, f32)) {
+    let tr = br * wr - bi * wi;
+    let ti = br * wi + bi * wr;
+    ((ar + tr, ai + ti), (ar - tr, ai - ti))
 }
 
 #[inline(always)]
@@ -145,6 +216,42 @@ fn bin_power(table: &[f32], k: usize, (ar, ai): (f32, f32), (cr, ci): (f32, f32)
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The plain radix-2 FFT, one stage after another: what [`fft`] must equal bit for bit.
+    fn fft_one_stage_at_a_time(buf: &mut [f32], table: &[f32]) {
+        let m = buf.len() / 2;
+        bit_reverse(buf, m);
+        let mut len = 2;
+        while len <= m {
+            radix2_stage(buf, table, len);
+            len *= 2;
+        }
+    }
+
+    #[test]
+    fn stage_pairs_give_the_same_bits_as_single_stages() {
+        let mut state = 12345u32;
+        let mut buf = [0f32; 8192];
+        let mut want = [0f32; 8192];
+        let mut table = [0f32; 2049];
+        // Odd and even numbers of stages (m = 2 ... 4096 complex points).
+        for n in [4usize, 8, 16, 32, 64, 128, 512, 2048, 8192] {
+            let table = &mut table[..cos_table_len(n)];
+            fill_cos_table(table);
+            for v in buf[..n].iter_mut() {
+                state ^= state << 13;
+                state ^= state >> 17;
+                state ^= state << 5;
+                *v = (state >> 8) as f32 / (1 << 23) as f32 - 1.0;
+            }
+            want[..n].copy_from_slice(&buf[..n]);
+            fft(&mut buf[..n], table);
+            fft_one_stage_at_a_time(&mut want[..n], table);
+            for (i, (a, b)) in buf[..n].iter().zip(&want[..n]).enumerate() {
+                assert_eq!(a.to_bits(), b.to_bits(), "n {n} element {i}: {a} vs {b}");
+            }
+        }
+    }
 
     #[test]
     fn the_quarter_wave_table_gives_every_cosine_and_twiddle() {

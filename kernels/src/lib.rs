@@ -276,9 +276,13 @@ pub fn quantize_activations(x: &[f32], xq: &mut [i16]) -> Option<f32> {
     // Adding and removing 1.5 * 2^23 rounds to the nearest integer, ties to even, for
     // |t| < 2^22 (here |t| <= 4095).
     const ROUND: f32 = 12_582_912.0;
+    // After the addition the rounded integer sits in the low mantissa bits, so the bit
+    // patterns' difference is it exactly: integer arithmetic that vectorises, where a
+    // saturating float-to-int `as` did not.
+    let round_bits = ROUND.to_bits() as i32;
     for (q, &v) in xq.iter_mut().zip(x) {
-        let t = (v * inv).clamp(-top, top);
-        *q = ((t + ROUND) - ROUND) as i16;
+        let t = (v * inv).max(-top).min(top);
+        *q = ((t + ROUND).to_bits() as i32 - round_bits) as i16;
     }
     Some(m / top)
 }
@@ -409,5 +413,28 @@ pub(crate) fn int_rows4(
             total += dot(rb, xb) as f32;
         }
         store(yv, total * (le_f32(s) * x_scale), accumulate);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rounding by the float bit patterns gives what rounding in floats and converting does:
+    /// every integer and half-integer in range, ties to even, and values between.
+    #[test]
+    fn quantised_activations_round_to_nearest_even() {
+        let top = ACTIVATION_MAX as f32;
+        let mut x = [0f32; 4 * 4095 + 1];
+        for (i, v) in x.iter_mut().enumerate() {
+            // -4095 ... 4095 in half steps, so every tie occurs.
+            *v = (i as f32 - (2 * 4095) as f32) * 0.5;
+        }
+        let mut q = [0i16; 4 * 4095 + 1];
+        assert_eq!(quantize_activations(&x, &mut q), Some(1.0));
+        for (&v, &qv) in x.iter().zip(&q) {
+            let want = libm::rintf(v.clamp(-top, top)) as i16;
+            assert_eq!(qv, want, "{v}");
+        }
     }
 }
