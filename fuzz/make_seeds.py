@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Writes the committed seed corpora fuzz/seeds/<target>/ from the project's own fixtures and
-examples (standard library only). Run from anywhere: python3 fuzz/make_seeds.py"""
+examples (standard library only). Run from anywhere: python3 fuzz/make_seeds.py
+(fuzz/seeds/weights_loader/ is written by tests/fuzz_seeds.rs: valid blobs need the exporter.)"""
 import io, os, struct, wave, zipfile
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
