@@ -236,7 +236,6 @@ enum Command {
         #[arg(long, requires = "reference", value_name = "OUT")]
         plot: Option<PathBuf>,
     },
-    /// Per-frame latency, real-time factor, arena and weight bytes of a model.
     /// Per-frame synthesis time, one thread: of a model file, the bundled model, or a random
     /// model of a reference size (--preset). Prints median and spread per kernel variant.
     Bench {
@@ -614,6 +613,12 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 results.push(r.to_json(&m));
             }
+            // Measured after the frames, so that the model's bytes are where a frame finds them.
+            let floor = bench::read_floor(&bytes, 20);
+            for r in &mut results {
+                r["read_floor_ms"] = serde_json::json!(floor.ms);
+                r["read_gb_per_s"] = serde_json::json!(floor.gb_per_s());
+            }
             if json {
                 let out = if results.len() == 1 {
                     results.remove(0)
@@ -623,6 +628,7 @@ fn run(cli: Cli) -> Result<()> {
                 out!("{out}");
             } else {
                 out!("frames {frames} after {warmup} warm-up, input {input:?}, one thread; weight bytes {}, arena bytes {}; algorithmic latency {:.0} ms (look-ahead {} frames, plus the front end's half window and hop)", m.weight_bytes(), m.arena_len() * 4, stylegestures::flow::stream::latency_ms(&m), m.sizes().lookahead);
+                out!("reading the model's {} bytes once takes {:.4} ms here ({:.1} GB/s): the floor under a frame, which reads every weight once", floor.bytes, floor.ms, floor.gb_per_s());
             }
         }
     }

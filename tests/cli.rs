@@ -342,6 +342,8 @@ fn inspect_and_bench_report_the_model() {
         "real_time_factor",
         "arena_bytes",
         "weights_bytes",
+        "read_floor_ms",
+        "read_gb_per_s",
     ] {
         assert!(v[k].as_f64().is_some_and(|x| x > 0.0), "{k} in {json}");
     }

@@ -224,3 +224,71 @@ pub fn bench(
         weights_bytes: model.weight_bytes(),
     })
 }
+
+/// The wrapping sum of `b` as little-endian 64-bit words (the tail bytes one by one): every
+/// byte read once, in a loop that vectorises.
+fn word_sum(b: &[u8]) -> u64 {
+    let mut lanes = [0u64; 8];
+    let mut words = b.chunks_exact(64);
+    for c in &mut words {
+        for (l, w) in lanes.iter_mut().zip(c.chunks_exact(8)) {
+            *l = l.wrapping_add(u64::from_le_bytes(w.try_into().unwrap_or([0; 8])));
+        }
+    }
+    let tail: u64 = words.remainder().iter().map(|&v| v as u64).sum();
+    lanes.iter().fold(tail, |a, &l| a.wrapping_add(l))
+}
+
+/// How fast this machine reads a model's bytes once: the floor under a frame, which reads
+/// every weight once (from whichever cache or memory holds that many bytes).
+#[derive(Debug, Clone, Copy)]
+pub struct ReadFloor {
+    pub bytes: usize,
+    /// Best of the timed passes, milliseconds.
+    pub ms: f64,
+}
+
+impl ReadFloor {
+    pub fn gb_per_s(&self) -> f64 {
+        self.bytes as f64 / (self.ms * 1e6)
+    }
+}
+
+/// Times reading `bytes` once (summing them as 64-bit words, which vectorises), best of
+/// `passes` after as many warm-up passes, so that it is the machine's speed for a buffer of
+/// that size, as the model's frames find it.
+pub fn read_floor(bytes: &[u8], passes: usize) -> ReadFloor {
+    let passes = passes.max(1);
+    let mut best = f64::INFINITY;
+    for i in 0..2 * passes {
+        let t0 = Instant::now();
+        std::hint::black_box(word_sum(std::hint::black_box(bytes)));
+        if i >= passes {
+            best = best.min(t0.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    ReadFloor {
+        bytes: bytes.len(),
+        ms: best,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_read_floor_reads_every_byte_of_any_length() {
+        for n in [0usize, 1, 63, 64, 65, 4096 + 7] {
+            let f = read_floor(&vec![1u8; n], 2);
+            assert_eq!(f.bytes, n);
+            assert!(f.ms.is_finite() && f.ms >= 0.0, "{n}: {}", f.ms);
+            // Each byte counts: one set byte anywhere makes the sum nonzero.
+            for i in 0..n {
+                let mut b = vec![0u8; n];
+                b[i] = 1;
+                assert_ne!(word_sum(&b), 0, "byte {i} of {n}");
+            }
+        }
+    }
+}
