@@ -457,6 +457,53 @@ mod tests {
         count
     }
 
+    /// A front end that streamed something, then `reset`, gives a new stream the same bits
+    /// as a fresh one (the fuzz target reuses one front end this way).
+    #[test]
+    fn reset_gives_the_frames_of_a_fresh_front_end() {
+        let mut a = [0f32; 97];
+        let mut b = [0f32; 61];
+        for (v, r) in a.iter_mut().zip(noise(97, 3)) {
+            *v = 10.0 * r;
+        }
+        for (v, r) in b.iter_mut().zip(noise(61, 4)) {
+            *v = r;
+        }
+        for pad in [PadMode::Constant, PadMode::Reflect] {
+            let c = cfg(16, 5, pad);
+            let mut fresh = [[0f32; 8]; 64];
+            let n = run(&c, &b, 7, &mut fresh);
+            // The first stream stops mid-way (no finish), or is finished.
+            for finish_first in [false, true] {
+                let mut arena = [0f32; 1024];
+                let mut fe = MelFrontend::new(c, &mut arena).unwrap();
+                fe.push(&a, &mut |_| {}).unwrap();
+                if finish_first {
+                    fe.finish(&mut |_| {}).unwrap();
+                }
+                fe.reset();
+                let mut again = [[0f32; 8]; 64];
+                let mut count = 0;
+                let mut sink = |m: &[f32]| {
+                    again[count].copy_from_slice(m);
+                    count += 1;
+                };
+                for part in b.chunks(7) {
+                    fe.push(part, &mut sink).unwrap();
+                }
+                fe.finish(&mut sink).unwrap();
+                assert_eq!(count, n, "{pad:?}");
+                for (x, y) in again[..n].iter().flatten().zip(fresh[..n].iter().flatten()) {
+                    assert_eq!(
+                        x.to_bits(),
+                        y.to_bits(),
+                        "{pad:?}, finished first: {finish_first}"
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn matches_naive_dft_for_small_configs() {
         let mut x = [0f32; 150];
