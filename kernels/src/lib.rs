@@ -1,7 +1,7 @@
 //! Matrix-vector kernels for stylegestures' weight types, after tract-linalg's shape: a
 //! portable definition ([`Kernels`]), a scalar reference variant ([`scalar`]), and
-//! per-architecture variants (x86-64 AVX2 and AVX-512, aarch64 NEON, the Cortex-M DSP
-//! extension).
+//! per-architecture variants (x86-64 AVX2 and AVX-512, aarch64 NEON with and without the
+//! dot-product extension, the Cortex-M DSP extension).
 //!
 //! Every kernel computes `y = W x` (or `y += W x`) for a row-major `W` stored as little-endian
 //! bytes, as the weight blob holds it:
@@ -135,6 +135,7 @@ impl Kernels {
         #[cfg(target_arch = "aarch64")]
         {
             out[1] = aarch64::neon();
+            out[2] = aarch64::neon_dotprod();
         }
         #[cfg(target_arch = "arm")]
         {
@@ -144,7 +145,7 @@ impl Kernels {
     }
 
     /// The available variant called `name` (`scalar`, `avx2`, `avx512`, `avx512vnni`, `neon`,
-    /// `cortex-m-dsp`).
+    /// `neon-dotprod`, `cortex-m-dsp`).
     pub fn by_name(name: &str) -> Option<Kernels> {
         Self::available().find(|k| k.name == name)
     }

@@ -79,7 +79,12 @@ fn the_machine_s_variants_are_all_tested() {
         }
     }
     #[cfg(target_arch = "aarch64")]
-    assert!(names.contains(&"neon"), "{names:?}");
+    {
+        assert!(names.contains(&"neon"), "{names:?}");
+        if std::arch::is_aarch64_feature_detected!("dotprod") {
+            assert!(names.contains(&"neon-dotprod"), "{names:?}");
+        }
+    }
     assert_eq!(Kernels::best().name(), *names.last().unwrap());
     eprintln!("variants: {names:?}");
 }

@@ -1,6 +1,7 @@
 //! aarch64 variants. Each is handed out only when the CPU has its features, which is what
 //! makes their `unsafe` calls sound.
 
+mod dotprod;
 mod neon;
 
 use crate::Kernels;
@@ -17,6 +18,24 @@ pub(crate) fn neon() -> Option<Kernels> {
         f32: neon::matvec_f32,
         f16: neon::matvec_f16,
         i8: neon::matvec_i8,
+        lstm: neon::lstm_cell,
+        gru: neon::gru_cell,
+    })
+}
+
+/// NEON with the dot-product extension (ARMv8.2 `dotprod`): the plain NEON variant with its
+/// int8 products by `sdot` (detected at run time with `std`, else as compiled in).
+pub(crate) fn neon_dotprod() -> Option<Kernels> {
+    #[cfg(feature = "std")]
+    let yes = std::arch::is_aarch64_feature_detected!("neon")
+        && std::arch::is_aarch64_feature_detected!("dotprod");
+    #[cfg(not(feature = "std"))]
+    let yes = cfg!(all(target_feature = "neon", target_feature = "dotprod"));
+    yes.then_some(Kernels {
+        name: "neon-dotprod",
+        f32: neon::matvec_f32,
+        f16: neon::matvec_f16,
+        i8: dotprod::matvec_i8,
         lstm: neon::lstm_cell,
         gru: neon::gru_cell,
     })
