@@ -47,6 +47,10 @@ enum Command {
         /// build with `--features wgpu`).
         #[arg(long, value_enum)]
         device: Option<train::TrainDevice>,
+        /// Override the config's CPU threads (default 1). The run's numbers are the same with
+        /// any count, so a run may be resumed with another.
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// Held-out NLL (bits per frame) of a run's latest checkpoint on its data set's held-out
     /// files, prepared as in training; prints JSON.
@@ -122,6 +126,9 @@ enum Command {
         /// Training steps to time (after one warm-up step).
         #[arg(long, default_value_t = 5)]
         train_steps: usize,
+        /// CPU threads (default: the config's, 1).
+        #[arg(long)]
+        threads: Option<usize>,
         /// Accepted for `stylegestures bench --train`, which hands its arguments on.
         #[arg(long, hide = true)]
         train: bool,
@@ -140,6 +147,7 @@ fn run(cli: Cli) -> Result<()> {
             steps,
             zero_control,
             device,
+            threads,
         } => {
             let mut cfg = match &config {
                 Some(p) => train::TrainConfig::from_file(p)?,
@@ -147,8 +155,11 @@ fn run(cli: Cli) -> Result<()> {
             };
             if let Some(d) = device {
                 cfg.device = d;
-                cfg.validate()?;
             }
+            if let Some(n) = threads {
+                cfg.threads = n;
+            }
+            cfg.validate()?;
             let opts = training::TrainOptions {
                 resume,
                 zero_control,
@@ -221,9 +232,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench {
             config,
             train_steps,
+            threads,
             json,
             ..
-        } => bench_train(config.as_deref(), train_steps, json)?,
+        } => bench_train(config.as_deref(), train_steps, threads, json)?,
     }
     Ok(())
 }
@@ -251,7 +263,12 @@ fn nll_of(model: &Path, input: &stylegestures::flow::likelihood::NllInputs) -> R
 }
 
 /// Seconds per training step on random data, with the original PyTorch figure for scale.
-fn bench_train(config: Option<&Path>, steps: usize, json: bool) -> Result<()> {
+fn bench_train(
+    config: Option<&Path>,
+    steps: usize,
+    threads: Option<usize>,
+    json: bool,
+) -> Result<()> {
     let mut cfg = match config {
         Some(p) => train::TrainConfig::from_file(p)?,
         None => train::TrainConfig {
@@ -263,6 +280,10 @@ fn bench_train(config: Option<&Path>, steps: usize, json: bool) -> Result<()> {
         },
     };
     cfg.progress = false;
+    if let Some(n) = threads {
+        cfg.threads = n;
+    }
+    cfg.validate()?;
     let steps = steps.max(1);
     let mut t = train::bench_train_steps(&cfg, cfg.batch_size, cfg.window, steps)?;
     t.sort_by(|a, b| a.total_cmp(b));
@@ -270,12 +291,12 @@ fn bench_train(config: Option<&Path>, steps: usize, json: bool) -> Result<()> {
     if json {
         out!(
             "{}",
-            serde_json::json!({"train_step_s_median": median, "steps": t.len(), "k": cfg.k, "hidden": cfg.hidden, "batch": cfg.batch_size, "frames": cfg.window, "pytorch_reference_s": training::PYTORCH_STEP_S})
+            serde_json::json!({"train_step_s_median": median, "steps": t.len(), "threads": cfg.threads, "k": cfg.k, "hidden": cfg.hidden, "batch": cfg.batch_size, "frames": cfg.window, "pytorch_reference_s": training::PYTORCH_STEP_S})
         );
     } else {
-        out!("training step (K {}, H {}, batch {}, {} frames): median {:.3} s over {} steps ({:.2} steps/s)", cfg.k, cfg.hidden, cfg.batch_size, cfg.window, median, t.len(), 1.0 / median);
+        out!("training step (K {}, H {}, batch {}, {} frames, {} thread{}): median {:.3} s over {} steps ({:.2} steps/s)", cfg.k, cfg.hidden, cfg.batch_size, cfg.window, cfg.threads, if cfg.threads == 1 { "" } else { "s" }, median, t.len(), 1.0 / median);
         let [lo, hi] = training::PYTORCH_STEP_S;
-        out!("original PyTorch code, same machine, 1 thread (K 4, H 64, batch 80, 95 frames): {lo:.2}-{hi:.2} s per step");
+        out!("original PyTorch code, 1 thread (K 4, H 64, batch 80, 95 frames), on the project's earlier AMD EPYC machine: {lo:.2}-{hi:.2} s per step");
     }
     Ok(())
 }

@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use stylegestures_runtime::rng::Pcg32;
+use stylegestures_train::train::checkpoint::Checkpoint;
 use stylegestures_train::train::{
     load_run_params, train, BatchSource, RandomSource, TrainBatch, TrainConfig,
 };
@@ -97,6 +98,58 @@ fn validation_is_masked_and_leaves_training_alone() {
     no_drop.pose_dropout = 0.0;
     let nd = fresh_run(&no_drop, "n");
     assert_eq!(nd.validations, nd.validations_clean);
+}
+
+/// The thread count changes no bit: burn flex splits its products by output blocks, each
+/// summed in the same order, and the losses, validations and checkpoints are those of one
+/// thread. Sized so that the first layer's input products (1000 rows x 256 gate columns x
+/// 30 inputs) exceed flex's threshold for running them in parallel (192^3 multiply-adds).
+#[test]
+fn threads_change_no_bit() {
+    let mut cfg = tiny_cfg();
+    cfg.hidden = 64;
+    cfg.batch_size = 10;
+    cfg.window = 100;
+    cfg.steps = 4;
+    cfg.checkpoint_every = 2;
+    cfg.val_every = 2;
+    let src = source(&cfg);
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |threads: usize, name: &str| {
+        let mut c = cfg.clone();
+        c.threads = threads;
+        let s = train(&src, &c, &tmp.path().join(name), false, &mut |_, _| Ok(())).unwrap();
+        let bytes = std::fs::read(tmp.path().join(name).join("checkpoint.sgtrain")).unwrap();
+        (
+            s.losses,
+            s.validations,
+            Checkpoint::from_bytes(&bytes).unwrap(),
+        )
+    };
+    let one = run(1, "one");
+    let two = run(2, "two");
+    assert_eq!(one.0.len(), 4);
+    assert_eq!(one.0, two.0, "losses");
+    assert_eq!(one.1, two.1, "validations");
+    let (a, b) = (&one.2, &two.2);
+    assert_eq!((a.step, a.rng), (b.step, b.rng));
+    assert!(a.params == b.params, "parameters differ");
+    assert_eq!((a.config.threads, b.config.threads), (1, 2));
+    // The optimiser records name parameters by burn's per-run ids, so their bytes differ
+    // between any two runs; that the states are the same shows in what follows them: both
+    // runs resumed on one thread for two more steps give the same losses.
+    let mut longer = cfg.clone();
+    longer.steps = 6;
+    let resume = |name: &str| {
+        train(&src, &longer, &tmp.path().join(name), true, &mut |_, _| {
+            Ok(())
+        })
+        .unwrap()
+        .losses
+    };
+    let (after_one, after_two) = (resume("one"), resume("two"));
+    assert_eq!(after_one.len(), 2);
+    assert_eq!(after_one, after_two, "resumed from the 2-thread run");
 }
 
 #[test]

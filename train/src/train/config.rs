@@ -120,6 +120,10 @@ pub struct TrainConfig {
     /// `"cpu"` (default) or `"wgpu"`. Not part of the model: a run may be resumed on the
     /// other device (then not bit for bit).
     pub device: TrainDevice,
+    /// CPU threads for the matrix products and reductions (burn flex through rayon); 1, the
+    /// default, is one thread. Not part of the model: the same run gives the same bits with
+    /// any count (`train/tests/train_run.rs`), so a run may be resumed with another.
+    pub threads: usize,
 }
 
 impl Default for TrainConfig {
@@ -159,6 +163,7 @@ impl Default for TrainConfig {
             overwrite: false,
             progress: true,
             device: TrainDevice::Cpu,
+            threads: 1,
         }
     }
 }
@@ -340,6 +345,11 @@ impl TrainConfig {
         anyhow::ensure!(
             (0.0..1.0).contains(&self.beta1) && (0.0..1.0).contains(&self.beta2),
             "betas must be in [0, 1)"
+        );
+        anyhow::ensure!(
+            (1..=1024).contains(&self.threads),
+            "threads is {}; expected 1 to 1024",
+            self.threads
         );
         anyhow::ensure!(
             self.device != TrainDevice::Wgpu || cfg!(feature = "wgpu"),

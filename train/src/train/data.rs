@@ -41,7 +41,8 @@ impl TrainBatch {
 }
 
 /// Where the training loop gets its data from.
-pub trait BatchSource {
+/// `Sync`: training may run on a thread pool (the config's `threads`).
+pub trait BatchSource: Sync {
     fn pose_dim(&self) -> usize;
     /// Control features per frame (27 for the GENEA speech features).
     fn control_dim(&self) -> usize;

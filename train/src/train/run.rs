@@ -168,9 +168,33 @@ pub fn train(
     cfg: &TrainConfig,
     run_dir: &Path,
     resume: bool,
-    on_sample: &mut dyn FnMut(&FlowParams, u64) -> Result<()>,
+    on_sample: &mut (dyn FnMut(&FlowParams, u64) -> Result<()> + Send),
 ) -> Result<TrainSummary> {
     cfg.validate()?;
+    with_threads(cfg.threads, || {
+        train_here(source, cfg, run_dir, resume, on_sample)
+    })?
+}
+
+/// Runs `f` on a pool of `threads` threads: burn flex's matrix products and reductions inside
+/// it use that many.
+pub fn with_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> Result<R> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("train-{i}"))
+        .build()
+        .with_context(|| format!("cannot start {threads} training threads"))?;
+    Ok(pool.install(f))
+}
+
+/// [`train`] on the current rayon pool.
+fn train_here(
+    source: &dyn BatchSource,
+    cfg: &TrainConfig,
+    run_dir: &Path,
+    resume: bool,
+    on_sample: &mut (dyn FnMut(&FlowParams, u64) -> Result<()> + Send),
+) -> Result<TrainSummary> {
     std::fs::create_dir_all(run_dir)
         .with_context(|| format!("{}: cannot create the run folder", run_dir.display()))?;
     // A run killed while writing leaves its temporary files; they are never read.
@@ -398,13 +422,17 @@ pub fn mean_nll_of_batches(params: &FlowParams, batches: &[TrainBatch]) -> Resul
 }
 
 /// Seconds per training step (forward, backward, clipping, Adam) on random data with the
-/// model of `cfg` (pose 45, control 27), after one warm-up step.
+/// model of `cfg` (pose 45, control 27), after one warm-up step, on `cfg.threads` threads.
 pub fn bench_train_steps(
     cfg: &TrainConfig,
     batch: usize,
     frames: usize,
     steps: usize,
 ) -> Result<Vec<f64>> {
+    with_threads(cfg.threads, || bench_here(cfg, batch, frames, steps))?
+}
+
+fn bench_here(cfg: &TrainConfig, batch: usize, frames: usize, steps: usize) -> Result<Vec<f64>> {
     let (pose_dim, control_dim) = (45, 27);
     let src = RandomSource {
         pose_dim,
