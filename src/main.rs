@@ -237,7 +237,8 @@ enum Command {
         plot: Option<PathBuf>,
     },
     /// Per-frame synthesis time, one thread: of a model file, the bundled model, or a random
-    /// model of a reference size (--preset). Prints median and spread per kernel variant.
+    /// model of a reference size (--preset). Prints median and spread per kernel variant, and the
+    /// time this machine takes to read the model's bytes once: the floor under a frame.
     Bench {
         /// Model file (default: the bundled model, unless --preset).
         #[arg(long, conflicts_with = "preset")]
