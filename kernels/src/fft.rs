@@ -90,8 +90,10 @@ fn radix2_stage(buf: &mut [f32], table: &[f32], len: usize) {
     for j in 0..half {
         let (wr, wi) = stage_twiddle(table, m, len, j);
         for block in buf.chunks_exact_mut(2 * len) {
-            let (a, b) = block.split_at_mut(len);
-            butterfly(a, b, j, wr, wi);
+            let (p0, p1) = (2 * j, 2 * (j + half));
+            let (y0, y1) = bfly(point(block, p0), point(block, p1), (wr, wi));
+            set_point(block, p0, y0);
+            set_point(block, p1, y1);
         }
     }
 }
@@ -132,7 +134,7 @@ fn set_point(buf: &mut [f32], i: usize, (re, im): (f32, f32)) {
     buf[i + 1] = im;
 }
 
-/// `(a + w b, a - w b)`, with the products and sums of [`butterfly`].
+/// The butterfly: `(a + w b, a - w b)`.
 #[inline(always)]
 fn bfly(
     (ar, ai): (f32, f32),
@@ -142,18 +144,6 @@ fn bfly(
     let tr = br * wr - bi * wi;
     let ti = br * wi + bi * wr;
     ((ar + tr, ai + ti), (ar - tr, ai - ti))
-}
-
-#[inline(always)]
-fn butterfly(a: &mut [f32], b: &mut [f32], j: usize, wr: f32, wi: f32) {
-    let (br, bi) = (b[2 * j], b[2 * j + 1]);
-    let tr = br * wr - bi * wi;
-    let ti = br * wi + bi * wr;
-    let (ar, ai) = (a[2 * j], a[2 * j + 1]);
-    a[2 * j] = ar + tr;
-    a[2 * j + 1] = ai + ti;
-    b[2 * j] = ar - tr;
-    b[2 * j + 1] = ai - ti;
 }
 
 fn bit_reverse(buf: &mut [f32], m: usize) {
