@@ -67,20 +67,10 @@ pub fn fft(buf: &mut [f32], table: &[f32]) {
 }
 
 /// The twiddle `W_len^j = exp(-2πij / len)` of butterfly `j < len / 2` in the stage whose
-/// blocks hold `len` complex points, as (re, im) from the quarter-wave table.
+/// blocks hold `len` complex points: `W_N^(j N / len)`, an index below `N / 2`.
 #[inline(always)]
 fn stage_twiddle(table: &[f32], m: usize, len: usize, j: usize) -> (f32, f32) {
-    // W_len^j = W_N^(j * N / len): index k = j * stride runs over 0..N/2; the first
-    // quarter-wave branch holds for j <= split.
-    let q = table.len() - 1;
-    let stride = 2 * m / len;
-    let split = (q / stride).min(len / 2 - 1);
-    let k = j * stride;
-    if j <= split {
-        (table[k], -table[q - k])
-    } else {
-        (-table[2 * q - k], -table[k - q])
-    }
+    twiddle(table, j * (2 * m / len))
 }
 
 /// One radix-2 stage: blocks of `len` complex points.
