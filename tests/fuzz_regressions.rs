@@ -14,7 +14,8 @@ fn fixture(name: &str) -> Vec<u8> {
 
 #[test]
 fn deeply_nested_npy_header_is_refused_at_once() {
-    // 166 bytes of `[[[[...` in the header dict: the header parser took 58 s on it.
+    // 166 bytes of `[[[[...` in the header dict: npyz's header parser took 58 s on it (the
+    // reader now parses the header itself, in one pass).
     let t = Instant::now();
     assert!(stylegestures::io::npy::parse_npy(&fixture("npy_deep_nesting.npy")).is_err());
     // The same nesting in plain text.
@@ -24,7 +25,10 @@ fn deeply_nested_npy_header_is_refused_at_once() {
     bytes.extend_from_slice(header.as_bytes());
     bytes.extend_from_slice(&1f32.to_le_bytes());
     let err = stylegestures::io::npy::parse_npy(&bytes).unwrap_err();
-    assert!(err.to_string().contains("nests too deeply"), "{err}");
+    assert!(
+        err.to_string().starts_with("not a valid .npy file (header"),
+        "{err}"
+    );
     // Generous: a debug build on a loaded machine; the bug took a minute.
     assert!(t.elapsed().as_secs_f64() < 5.0);
     // A real header still reads.

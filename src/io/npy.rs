@@ -6,6 +6,8 @@ use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::Path;
 
+mod header;
+
 /// A dense row-major array.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Array {
@@ -21,15 +23,15 @@ impl Array {
     }
 }
 
-/// Parses .npy bytes holding f32 or f64 (C order) into f32.
+/// Parses .npy bytes holding little-endian f32 or f64 (C order) into f32.
 pub fn parse_npy(bytes: &[u8]) -> Result<Array> {
-    let data_start = check_header(bytes)?;
-    let npy = npyz::NpyFile::new(bytes).context("not a valid .npy file")?;
-    if npy.order() != npyz::Order::C {
+    let (header, data) = split_header(bytes)?;
+    let header = header::parse(header)?;
+    if header.fortran_order {
         bail!("Fortran-ordered arrays are not supported; save with C order");
     }
-    let shape: Vec<usize> = npy
-        .shape()
+    let shape: Vec<usize> = header
+        .shape
         .iter()
         .map(|&d| usize::try_from(d).context("array shape overflows"))
         .collect::<Result<_>>()?;
@@ -37,40 +39,31 @@ pub fn parse_npy(bytes: &[u8]) -> Result<Array> {
         .iter()
         .try_fold(1usize, |n, &d| n.checked_mul(d))
         .context("array shape overflows")?;
-    let dtype = npy.dtype().descr();
-    let dtype = dtype.trim_matches('\'');
-    let item = match dtype {
+    let item = match header.descr.as_str() {
         "<f4" => 4,
         "<f8" => 8,
         other => bail!("unsupported dtype {other} (expected float32 or float64)"),
     };
-    // Before reading: the values the shape promises must be in the file (the reader would
-    // otherwise reserve room for all of them first).
-    let available = (bytes.len().saturating_sub(data_start) / item).min(expected);
+    // Before allocating: the values the shape promises must be in the file.
+    let available = (data.len() / item).min(expected);
     if available < expected {
         bail!("array data is truncated: {available} of {expected} values");
     }
+    let data = &data[..expected * item];
     let data: Vec<f32> = if item == 4 {
-        npy.into_vec::<f32>()?
+        data.chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect()
     } else {
-        npy.into_vec::<f64>()?
-            .into_iter()
-            .map(|v| v as f32)
+        data.chunks_exact(8)
+            .map(|b| f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]) as f32)
             .collect()
     };
-    if data.len() != expected {
-        bail!(
-            "array data is truncated: {} of {expected} values",
-            data.len()
-        );
-    }
     Ok(Array { shape, data })
 }
 
-/// Refuses headers that are not a plain `{'descr': ..., 'fortran_order': ..., 'shape': (...)}`
-/// before the header parser sees them: it backtracks exponentially on deep nesting (a
-/// 166-byte header of brackets took a minute). Returns where the data start.
-fn check_header(bytes: &[u8]) -> Result<usize> {
+/// Splits a file into its header text and its data, after the magic, version and length.
+fn split_header(bytes: &[u8]) -> Result<(&[u8], &[u8])> {
     const MAGIC: &[u8] = b"\x93NUMPY";
     if bytes.len() < 10 || &bytes[..6] != MAGIC {
         bail!("not a valid .npy file (no NUMPY magic)");
@@ -83,22 +76,11 @@ fn check_header(bytes: &[u8]) -> Result<usize> {
         ),
         v => bail!("not a valid .npy file (format version {v})"),
     };
+    let end = start.saturating_add(len);
     let header = bytes
-        .get(start..start.saturating_add(len))
+        .get(start..end)
         .context("not a valid .npy file (header truncated)")?;
-    let mut depth = 0usize;
-    for &b in header {
-        match b {
-            b'(' | b'[' | b'{' => depth += 1,
-            b')' | b']' | b'}' => depth = depth.saturating_sub(1),
-            b'\n' | b' '..=b'~' => {}
-            _ => bail!("not a valid .npy file (header has non-text bytes)"),
-        }
-        if depth > 3 {
-            bail!("not a valid .npy file (header nests too deeply)");
-        }
-    }
-    Ok(start + header.len())
+    Ok((header, &bytes[end..]))
 }
 
 /// Reads an .npy file; errors name the file.
