@@ -83,6 +83,14 @@ pub struct TrainConfig {
     /// none. The model then learns to continue from slightly wrong past poses, as it must at
     /// synthesis from its own samples (see docs/training.md).
     pub pose_noise: f64,
+    /// A second kind of noise on the past poses in training: one offset per training window
+    /// and pose channel, the same on every past-pose slot and frame of the window, drawn with
+    /// this many times the channel's standard deviation (the data are standardised, so the
+    /// std is 1). 0 (default, as the reference): none. At synthesis a sampled trajectory
+    /// drifts slowly away from the data (arms that stay raised in pauses); this shows the
+    /// model past poses that are off by a steady amount with a clean target, so it learns to
+    /// pull back towards what the speech implies (see docs/training.md).
+    pub pose_offset_noise: f64,
     // optimisation
     /// Total optimisation steps.
     pub steps: u64,
@@ -145,6 +153,7 @@ impl Default for TrainConfig {
             style: None,
             coupling_bound: 0.0,
             pose_noise: 0.0,
+            pose_offset_noise: 0.0,
             steps: 80_000,
             lr: 1.5e-3,
             warmup: 3000,
@@ -340,6 +349,10 @@ impl TrainConfig {
             (0.0..=100.0).contains(&self.pose_noise),
             "pose_noise must be in [0, 100] (times each channel's frame-to-frame std)"
         );
+        anyhow::ensure!(
+            (0.0..=10.0).contains(&self.pose_offset_noise),
+            "pose_offset_noise must be in [0, 10] (times each channel's std)"
+        );
         anyhow::ensure!(self.lr_floor >= 0.0, "lr_floor must not be negative");
         anyhow::ensure!(self.eps > 0.0, "eps must be positive");
         anyhow::ensure!(
@@ -420,6 +433,25 @@ impl TrainConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pose_offset_noise_must_be_a_sane_multiple() {
+        let ok = TrainConfig::from_toml_str("pose_offset_noise = 0.5").unwrap();
+        assert_eq!(ok.pose_offset_noise, 0.5);
+        assert_eq!(TrainConfig::default().pose_offset_noise, 0.0);
+        for bad in [
+            "pose_offset_noise = -0.1",
+            "pose_offset_noise = nan",
+            "pose_offset_noise = 11.0",
+        ] {
+            let e = TrainConfig::from_toml_str(bad).unwrap_err();
+            assert!(
+                e.to_string()
+                    .contains("pose_offset_noise must be in [0, 10]"),
+                "{bad}: {e}"
+            );
+        }
+    }
 
     #[test]
     fn pose_noise_must_be_a_sane_multiple() {

@@ -84,6 +84,28 @@ pub fn apply_pose_noise(
     }
 }
 
+/// Adds one offset `k * N(0, 1)` per (item, pose channel) to that channel's value in every
+/// past-pose slot and frame of the item's window, drawn in (item, channel) order; no draws
+/// when `k` is 0. The poses are standardised, so `k` is in units of each channel's std.
+pub fn apply_pose_offset_noise(b: &mut TrainBatch, seqlen: usize, k: f64, rng: &mut Pcg32) {
+    if k <= 0.0 {
+        return;
+    }
+    let (d, t) = (b.pose_dim, b.frames);
+    let mut spare = None;
+    for item in 0..b.batch {
+        for c in 0..d {
+            let offset = k as f32 * rng.normal(&mut spare);
+            for slot in 0..seqlen {
+                let row = (item * b.cond_dim + slot * d + c) * t;
+                for v in &mut b.cond[row..row + t] {
+                    *v += offset;
+                }
+            }
+        }
+    }
+}
+
 /// Zeroes each of the `seqlen` past-pose slots of `cond` independently per (item, slot,
 /// frame) with probability `p` (the reference's data "dropout"; control is never masked).
 pub fn apply_pose_dropout(b: &mut TrainBatch, seqlen: usize, p: f64, rng: &mut Pcg32) {
@@ -215,6 +237,47 @@ mod tests {
         let mut same = clean.clone();
         let mut quiet = Pcg32::new(3);
         apply_pose_noise(&mut same, 2, 0.0, &step_std, &mut quiet);
+        assert_eq!(same.cond, clean.cond);
+        assert_eq!(quiet.to_state(), Pcg32::new(3).to_state());
+    }
+
+    #[test]
+    fn pose_offset_noise_shifts_each_window_and_channel_by_one_amount() {
+        let clean = batch(&mut Pcg32::new(1));
+        let (d, seqlen, t) = (3, 2, clean.frames);
+        let mut shifted = clean.clone();
+        apply_pose_offset_noise(&mut shifted, seqlen, 0.5, &mut Pcg32::new(2));
+        assert_eq!(shifted.x, clean.x, "the target must stay clean");
+        let mut offsets = Vec::new();
+        for item in 0..clean.batch {
+            for row in 0..clean.cond_dim {
+                let at = (item * clean.cond_dim + row) * t;
+                let diff: Vec<f32> = (at..at + t)
+                    .map(|i| shifted.cond[i] - clean.cond[i])
+                    .collect();
+                if row < seqlen * d {
+                    // The same channel in every slot, and every frame, has the same offset
+                    // (up to the rounding of adding it to different values).
+                    let first = (item * clean.cond_dim + row % d) * t;
+                    let want = shifted.cond[first] - clean.cond[first];
+                    assert!(diff.iter().all(|v| (v - want).abs() < 1e-5), "row {row}");
+                    if row < d {
+                        offsets.push(want as f64);
+                    }
+                } else {
+                    assert!(diff.iter().all(|&v| v == 0.0), "control row {row} changed");
+                }
+            }
+        }
+        // 12 offsets of sd 0.5: all nonzero and within 5 sd (a failure odds of ~1e-5).
+        assert_eq!(offsets.len(), clean.batch * d);
+        assert!(
+            offsets.iter().all(|&o| o != 0.0 && o.abs() < 2.5),
+            "{offsets:?}"
+        );
+        let mut same = clean.clone();
+        let mut quiet = Pcg32::new(3);
+        apply_pose_offset_noise(&mut same, seqlen, 0.0, &mut quiet);
         assert_eq!(same.cond, clean.cond);
         assert_eq!(quiet.to_state(), Pcg32::new(3).to_state());
     }

@@ -21,8 +21,8 @@ pub mod run;
 
 pub use config::{Cell, PriorKind, TrainConfig, TrainDevice};
 pub use data::{
-    apply_pose_dropout, apply_pose_noise, mask_validation_batches, BatchSource, RandomSource,
-    TrainBatch, VALIDATION_MASK_SEED,
+    apply_pose_dropout, apply_pose_noise, apply_pose_offset_noise, mask_validation_batches,
+    BatchSource, RandomSource, TrainBatch, VALIDATION_MASK_SEED,
 };
 #[cfg(feature = "trainer")]
 pub use model::TrainFlow;

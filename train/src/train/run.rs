@@ -16,8 +16,8 @@ use super::checkpoint::{
 };
 use super::config::{TrainConfig, TrainDevice};
 use super::data::{
-    apply_pose_dropout, apply_pose_noise, mask_validation_batches, BatchSource, RandomSource,
-    TrainBatch, VALIDATION_MASK_SEED,
+    apply_pose_dropout, apply_pose_noise, apply_pose_offset_noise, mask_validation_batches,
+    BatchSource, RandomSource, TrainBatch, VALIDATION_MASK_SEED,
 };
 use super::init::init_params;
 use super::model::{read, TrainFlow};
@@ -319,6 +319,7 @@ fn train_here(
         let mut batch = source.train_batch(&mut rng, cfg.batch_size);
         apply_pose_dropout(&mut batch, cfg.seqlen, cfg.pose_dropout, &mut rng);
         apply_pose_noise(&mut batch, cfg.seqlen, cfg.pose_noise, &step_std, &mut rng);
+        apply_pose_offset_noise(&mut batch, cfg.seqlen, cfg.pose_offset_noise, &mut rng);
         let (x, c) = batch_tensors(&model, &batch, &dev)?;
         if !model.initialised() {
             model.data_init(x.clone(), c.clone());
