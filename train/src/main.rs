@@ -51,6 +51,11 @@ enum Command {
         /// any count, so a run may be resumed with another.
         #[arg(long)]
         threads: Option<usize>,
+        /// Override the config's batch_chunks (default 1): each batch in this many parts,
+        /// run at the same time with --threads 2 or more (2 and 2: about 1.6x faster). The
+        /// numbers depend on it, so resume a run with the count it started with.
+        #[arg(long)]
+        batch_chunks: Option<usize>,
     },
     /// Held-out NLL (bits per frame) of a run's latest checkpoint on its data set's held-out
     /// files, prepared as in training; prints JSON.
@@ -129,6 +134,9 @@ enum Command {
         /// CPU threads (default: the config's, 1).
         #[arg(long)]
         threads: Option<usize>,
+        /// Parts of each batch, run at the same time with --threads (default: the config's, 1).
+        #[arg(long)]
+        batch_chunks: Option<usize>,
         /// Accepted for `stylegestures bench --train`, which hands its arguments on.
         #[arg(long, hide = true)]
         train: bool,
@@ -148,6 +156,7 @@ fn run(cli: Cli) -> Result<()> {
             zero_control,
             device,
             threads,
+            batch_chunks,
         } => {
             let mut cfg = match &config {
                 Some(p) => train::TrainConfig::from_file(p)?,
@@ -158,6 +167,9 @@ fn run(cli: Cli) -> Result<()> {
             }
             if let Some(n) = threads {
                 cfg.threads = n;
+            }
+            if let Some(n) = batch_chunks {
+                cfg.batch_chunks = n;
             }
             cfg.validate()?;
             let opts = training::TrainOptions {
@@ -233,9 +245,10 @@ fn run(cli: Cli) -> Result<()> {
             config,
             train_steps,
             threads,
+            batch_chunks,
             json,
             ..
-        } => bench_train(config.as_deref(), train_steps, threads, json)?,
+        } => bench_train(config.as_deref(), train_steps, threads, batch_chunks, json)?,
     }
     Ok(())
 }
@@ -267,6 +280,7 @@ fn bench_train(
     config: Option<&Path>,
     steps: usize,
     threads: Option<usize>,
+    batch_chunks: Option<usize>,
     json: bool,
 ) -> Result<()> {
     let mut cfg = match config {
@@ -283,6 +297,9 @@ fn bench_train(
     if let Some(n) = threads {
         cfg.threads = n;
     }
+    if let Some(n) = batch_chunks {
+        cfg.batch_chunks = n;
+    }
     cfg.validate()?;
     let steps = steps.max(1);
     let mut t = train::bench_train_steps(&cfg, cfg.batch_size, cfg.window, steps)?;
@@ -291,10 +308,10 @@ fn bench_train(
     if json {
         out!(
             "{}",
-            serde_json::json!({"train_step_s_median": median, "steps": t.len(), "threads": cfg.threads, "k": cfg.k, "hidden": cfg.hidden, "batch": cfg.batch_size, "frames": cfg.window, "pytorch_reference_s": training::PYTORCH_STEP_S})
+            serde_json::json!({"train_step_s_median": median, "steps": t.len(), "threads": cfg.threads, "batch_chunks": cfg.batch_chunks, "k": cfg.k, "hidden": cfg.hidden, "batch": cfg.batch_size, "frames": cfg.window, "pytorch_reference_s": training::PYTORCH_STEP_S})
         );
     } else {
-        out!("training step (K {}, H {}, batch {}, {} frames, {} thread{}): median {:.3} s over {} steps ({:.2} steps/s)", cfg.k, cfg.hidden, cfg.batch_size, cfg.window, cfg.threads, if cfg.threads == 1 { "" } else { "s" }, median, t.len(), 1.0 / median);
+        out!("training step (K {}, H {}, batch {}, {} frames, {} thread{}, {} batch chunk{}): median {:.3} s over {} steps ({:.2} steps/s)", cfg.k, cfg.hidden, cfg.batch_size, cfg.window, cfg.threads, if cfg.threads == 1 { "" } else { "s" }, cfg.batch_chunks, if cfg.batch_chunks == 1 { "" } else { "s" }, median, t.len(), 1.0 / median);
         let [lo, hi] = training::PYTORCH_STEP_S;
         out!("original PyTorch code, 1 thread (K 4, H 64, batch 80, 95 frames), on the project's earlier AMD EPYC machine: {lo:.2}-{hi:.2} s per step");
     }

@@ -29,6 +29,7 @@ fn tiny_cfg() -> TrainConfig {
         seed: 11,
         // Draws from the same generator as the batches: resume must carry them too.
         pose_noise: 0.5,
+        pose_offset_noise: 0.3,
         ..TrainConfig::default()
     }
 }
@@ -150,6 +151,47 @@ fn threads_change_no_bit() {
     let (after_one, after_two) = (resume("one"), resume("two"));
     assert_eq!(after_one.len(), 2);
     assert_eq!(after_one, after_two, "resumed from the 2-thread run");
+}
+
+/// Batch chunks run at the same time on two threads give the bits they give on one (each
+/// part on its own copy of the model, summed in part order); and they compute the same loss
+/// as the whole batch, up to f32 rounding.
+#[test]
+fn batch_chunks_change_no_bit_across_threads() {
+    let mut cfg = tiny_cfg();
+    cfg.batch_size = 5;
+    cfg.steps = 3;
+    cfg.checkpoint_every = 3;
+    cfg.val_every = 0;
+    let src = source(&cfg);
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |threads: usize, chunks: usize, name: &str| {
+        let mut c = cfg.clone();
+        c.threads = threads;
+        c.batch_chunks = chunks;
+        let s = train(&src, &c, &tmp.path().join(name), false, &mut |_, _| Ok(())).unwrap();
+        let bytes = std::fs::read(tmp.path().join(name).join("checkpoint.sgtrain")).unwrap();
+        (s.losses, Checkpoint::from_bytes(&bytes).unwrap().params)
+    };
+    let whole = run(1, 1, "whole");
+    let one = run(1, 2, "one");
+    let two = run(2, 2, "two");
+    assert_eq!(one.0.len(), 3);
+    assert_eq!(one.0, two.0, "losses");
+    assert!(one.1 == two.1, "parameters differ");
+    // The first step starts from the same parameters: the loss of 3 + 2 items, each part's
+    // mean scaled by its share, against the mean of all 5. Both sum a few thousand f32
+    // terms, so they may differ by the rounding of such sums; 1e-4 relative is that bound.
+    let (a, b) = (whole.0[0].1, one.0[0].1);
+    assert!((a - b).abs() <= 1e-4 * a.abs(), "whole {a}, chunked {b}");
+    // Not trivially equal: the parts are real (different rounding shows after a step or two,
+    // or at least the same loss comes from two separate passes); a wrong scaling would be
+    // off by a factor of 2 or more.
+    assert!(whole
+        .0
+        .iter()
+        .zip(&one.0)
+        .all(|(w, c)| (w.1 - c.1).abs() <= 1e-2 * w.1.abs()));
 }
 
 #[test]

@@ -132,6 +132,13 @@ pub struct TrainConfig {
     /// default, is one thread. Not part of the model: the same run gives the same bits with
     /// any count (`train/tests/train_run.rs`), so a run may be resumed with another.
     pub threads: usize,
+    /// Each batch is cut into this many consecutive parts whose gradients (each scaled by
+    /// its share of the items) are summed; with `threads` of 2 or more the parts run at the
+    /// same time, each on its own copy of the model. 1 (default): the whole batch at once.
+    /// Part of the maths (a sum of parts rounds differently from the whole), so the numbers
+    /// depend on it, but not on `threads`. With 2 threads, 2 parts make a step about 1.6x
+    /// faster (docs/training.md).
+    pub batch_chunks: usize,
 }
 
 impl Default for TrainConfig {
@@ -173,6 +180,7 @@ impl Default for TrainConfig {
             progress: true,
             device: TrainDevice::Cpu,
             threads: 1,
+            batch_chunks: 1,
         }
     }
 }
@@ -365,6 +373,12 @@ impl TrainConfig {
             self.threads
         );
         anyhow::ensure!(
+            (1..=self.batch_size.min(1024)).contains(&self.batch_chunks),
+            "batch_chunks is {}; expected 1 to the batch size ({})",
+            self.batch_chunks,
+            self.batch_size
+        );
+        anyhow::ensure!(
             self.device != TrainDevice::Wgpu || cfg!(feature = "wgpu"),
             "device = \"wgpu\" needs a build with the wgpu feature \
              (cargo build --release -p stylegestures-train --features wgpu)"
@@ -433,6 +447,17 @@ impl TrainConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn batch_chunks_must_fit_the_batch() {
+        let ok = TrainConfig::from_toml_str("batch_size = 8\nbatch_chunks = 8").unwrap();
+        assert_eq!(ok.batch_chunks, 8);
+        assert_eq!(TrainConfig::default().batch_chunks, 1);
+        for bad in ["batch_chunks = 0", "batch_size = 8\nbatch_chunks = 9"] {
+            let e = TrainConfig::from_toml_str(bad).unwrap_err();
+            assert!(e.to_string().contains("batch_chunks is"), "{bad}: {e}");
+        }
+    }
 
     #[test]
     fn pose_offset_noise_must_be_a_sane_multiple() {

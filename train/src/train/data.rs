@@ -38,6 +38,28 @@ impl TrainBatch {
         anyhow::ensure!(self.batch > 0 && self.frames > 0, "TrainBatch is empty");
         Ok(())
     }
+
+    /// The batch cut into `parts` consecutive groups of items, as equal as possible (the
+    /// first ones one item larger); fewer parts when there are fewer items.
+    pub fn split(&self, parts: usize) -> Vec<TrainBatch> {
+        let parts = parts.clamp(1, self.batch.max(1));
+        let (xs, cs) = (self.pose_dim * self.frames, self.cond_dim * self.frames);
+        let mut out = Vec::with_capacity(parts);
+        let mut start = 0;
+        for i in 0..parts {
+            let n = self.batch / parts + usize::from(i < self.batch % parts);
+            out.push(TrainBatch {
+                batch: n,
+                frames: self.frames,
+                pose_dim: self.pose_dim,
+                cond_dim: self.cond_dim,
+                x: self.x[start * xs..(start + n) * xs].to_vec(),
+                cond: self.cond[start * cs..(start + n) * cs].to_vec(),
+            });
+            start += n;
+        }
+        out
+    }
 }
 
 /// Where the training loop gets its data from.

@@ -74,6 +74,32 @@ impl ModuleVisitor for Scale<'_> {
     }
 }
 
+struct AddInto<'a> {
+    into: &'a mut GradientsParams,
+    from: &'a mut GradientsParams,
+}
+
+impl ModuleVisitor for AddInto<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if let Some(b) = self.from.remove::<D>(param.id) {
+            let sum = match self.into.remove::<D>(param.id) {
+                Some(a) => a + b,
+                None => b,
+            };
+            self.into.register::<D>(param.id, sum);
+        }
+    }
+}
+
+/// Adds every gradient of `from` to `into` (per parameter of `module`; `from` is emptied).
+pub fn add_gradients<M: Module>(
+    module: &M,
+    into: &mut GradientsParams,
+    from: &mut GradientsParams,
+) {
+    module.visit(&mut AddInto { into, from });
+}
+
 /// The global L2 norm of the gradients of `module`'s parameters.
 pub fn grad_norm<M: Module>(module: &M, grads: &GradientsParams) -> f64 {
     let mut v = SumSquares { grads, acc: None };

@@ -21,7 +21,7 @@ use super::data::{
 };
 use super::init::init_params;
 use super::model::{read, TrainFlow};
-use super::optim::{adam, clip_gradients, noam_lr};
+use super::optim::{adam, add_gradients, clip_gradients, noam_lr};
 use stylegestures::flow::params::FlowParams;
 
 /// File name of the JSON-lines log inside a run folder.
@@ -43,6 +43,59 @@ pub struct TrainSummary {
     pub validations_clean: Vec<(u64, f64)>,
     /// Mean training steps per second in this call.
     pub steps_per_s: f64,
+}
+
+/// The loss (the mean nll over every item of `batch`) and its gradients, computed over
+/// `chunks` consecutive parts of the batch, each scaled by its share of the items, on the
+/// current rayon pool (in parallel when it has several threads) and summed in part order:
+/// the result depends on `chunks` but not on the number of threads. One chunk is the plain
+/// whole-batch step.
+fn loss_and_grads(
+    model: &TrainFlow,
+    batch: &TrainBatch,
+    chunks: usize,
+    dev: &Device,
+) -> Result<(f64, GradientsParams)> {
+    if chunks <= 1 {
+        let (x, c) = batch_tensors(model, batch, dev)?;
+        let loss_t = model.loss(x, c);
+        let loss = read(loss_t.clone())[0] as f64;
+        return Ok((loss, GradientsParams::from_grads(loss_t.backward(), model)));
+    }
+    use rayon::prelude::*;
+    let n = batch.batch as f64;
+    let parts = batch.split(chunks);
+    // Every part after the first works on a copy of the model: burn's autodiff merges graphs
+    // that share parameter nodes into one, behind one lock, which would serialise the parts
+    // (and deadlock when a part's backward, holding that lock, picks up another part's task
+    // on the rayon pool). The copies have the same parameter ids, so the gradients add up.
+    let params = model.to_params();
+    let flags = model.initialised_flags();
+    let copies: Vec<TrainFlow> = (1..parts.len())
+        .map(|_| model_from(&params, &flags, dev))
+        .collect();
+    let parts: Vec<Result<(f64, GradientsParams)>> = parts
+        .par_iter()
+        .enumerate()
+        .map(|(i, part)| {
+            let model = if i == 0 { model } else { &copies[i - 1] };
+            let (x, c) = batch_tensors(model, part, dev)?;
+            let loss_t = model.loss(x, c).mul_scalar(part.batch as f64 / n);
+            let loss = read(loss_t.clone())[0] as f64;
+            Ok((loss, GradientsParams::from_grads(loss_t.backward(), model)))
+        })
+        .collect();
+    let mut total = 0.0;
+    let mut grads: Option<GradientsParams> = None;
+    for part in parts {
+        let (loss, mut g) = part?;
+        total += loss;
+        match grads.as_mut() {
+            Some(acc) => add_gradients(model, acc, &mut g),
+            None => grads = Some(g),
+        }
+    }
+    Ok((total, grads.context("no batch chunks")?))
 }
 
 /// The CPU device (burn's `flex` backend): likelihoods, the benchmark, and training by default.
@@ -320,9 +373,9 @@ fn train_here(
         apply_pose_dropout(&mut batch, cfg.seqlen, cfg.pose_dropout, &mut rng);
         apply_pose_noise(&mut batch, cfg.seqlen, cfg.pose_noise, &step_std, &mut rng);
         apply_pose_offset_noise(&mut batch, cfg.seqlen, cfg.pose_offset_noise, &mut rng);
-        let (x, c) = batch_tensors(&model, &batch, &dev)?;
         if !model.initialised() {
-            model.data_init(x.clone(), c.clone());
+            let (x, c) = batch_tensors(&model, &batch, &dev)?;
+            model.data_init(x, c);
             log.write(json!({"step": step, "event": "actnorm_init"}))?;
             // The starting point of the validation curve.
             if step == 0 && cfg.val_every > 0 && !val_clean.is_empty() {
@@ -330,9 +383,7 @@ fn train_here(
             }
         }
         let lr = noam_lr(cfg.lr, cfg.warmup, cfg.lr_floor, step);
-        let loss_t = model.loss(x, c);
-        let loss = read(loss_t.clone())[0] as f64;
-        let mut grads = GradientsParams::from_grads(loss_t.backward(), &model);
+        let (loss, mut grads) = loss_and_grads(&model, &batch, cfg.batch_chunks, &dev)?;
         let gnorm = clip_gradients(&model, &mut grads, clip_value, clip_norm);
         model = optim.step(lr, model, grads);
         step += 1;
@@ -450,13 +501,11 @@ fn bench_here(cfg: &TrainConfig, batch: usize, frames: usize, steps: usize) -> R
     for i in 0..=steps {
         let b = src.batch(&mut rng, batch);
         let t0 = Instant::now();
-        let (x, c) = batch_tensors(&model, &b, &dev)?;
         if !model.initialised() {
-            model.data_init(x.clone(), c.clone());
+            let (x, c) = batch_tensors(&model, &b, &dev)?;
+            model.data_init(x, c);
         }
-        let loss = model.loss(x, c);
-        let _ = read(loss.clone());
-        let mut grads = GradientsParams::from_grads(loss.backward(), &model);
+        let (_, mut grads) = loss_and_grads(&model, &b, cfg.batch_chunks, &dev)?;
         clip_gradients(
             &model,
             &mut grads,
