@@ -74,23 +74,40 @@ impl FusedRnn {
 
     /// One frame: `xp` `[B, G]` is the input projection of the frame (plus both biases for
     /// the LSTM, plus `b_ih` for the GRU); returns the new state (its `h` is the output).
-    fn cell(&self, xp: Tensor<2>, st: Option<State>, w_hh: &Tensor<2>, b_hh: &Tensor<2>) -> State {
+    fn cell(
+        &self,
+        xp: Tensor<2>,
+        st: Option<State>,
+        w_hh: &Tensor<2>,
+        b_hh: &Tensor<2>,
+        gate_scale: &Tensor<2>,
+    ) -> State {
         let h = self.hidden;
         if self.cell_code == 0 {
             let (gates, c) = match st {
                 Some(State::Lstm { h: hh, c }) => (xp + hh.matmul(w_hh.clone()), Some(c)),
                 _ => (xp, None),
             };
-            // PyTorch: c' = f c + i g, h' = o tanh(c') (gate blocks i, f, g, o).
-            let i = sigmoid(gates.clone().narrow(1, 0, h));
-            let gg = gates.clone().narrow(1, 2 * h, h).tanh();
-            let o = sigmoid(gates.clone().narrow(1, 3 * h, h));
+            // PyTorch: c' = f c + i g, h' = o tanh(c') (gate blocks i, f, g, o). One sigmoid
+            // over all four blocks, the cell block doubled first: tanh(x) = 2 sigmoid(2x) - 1
+            // (flex's tanh costs several times its sigmoid per value).
+            let s = sigmoid(gates * gate_scale.clone());
+            let i = s.clone().narrow(1, 0, h);
+            let gg = s
+                .clone()
+                .narrow(1, 2 * h, h)
+                .mul_scalar(2.0)
+                .sub_scalar(1.0);
+            let o = s.clone().narrow(1, 3 * h, h);
             let nc = match c {
-                Some(c) => sigmoid(gates.narrow(1, h, h)) * c + i * gg,
+                Some(c) => s.narrow(1, h, h) * c + i * gg,
                 None => i * gg,
             };
+            let tanh_nc = sigmoid(nc.clone().mul_scalar(2.0))
+                .mul_scalar(2.0)
+                .sub_scalar(1.0);
             State::Lstm {
-                h: o * nc.clone().tanh(),
+                h: o * tanh_nc,
                 c: nc,
             }
         } else {
@@ -115,6 +132,23 @@ impl FusedRnn {
             };
             State::Gru { h: nh }
         }
+    }
+
+    /// `[1, G]`: 2 on the LSTM's cell-gate block, 1 elsewhere (see [`FusedRnn::cell`]); a
+    /// constant on the device of `like`.
+    fn gate_scale(&self, like: &Tensor<2>) -> Tensor<2> {
+        let h = self.hidden;
+        let g = like.dims()[1];
+        let v: Vec<f32> = (0..g)
+            .map(|j| {
+                if self.cell_code == 0 && (2 * h..3 * h).contains(&j) {
+                    2.0
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        Tensor::<1>::from_floats(v.as_slice(), &like.device()).reshape([1, g])
     }
 
     fn hidden_of(st: &State) -> Tensor<2> {
@@ -160,6 +194,7 @@ impl FusedRnn {
         }
         let w_hh = self.w_hh.val();
         let b_hh = self.b_hh.val().reshape([1, g]);
+        let gate_scale = self.gate_scale(&b_hh);
         let bs = block_len(t);
         let mut outs = Vec::with_capacity(t);
         let mut st: Option<State> = None;
@@ -187,7 +222,7 @@ impl FusedRnn {
                 } else {
                     xp.clone().narrow(1, j, 1).reshape([b, g])
                 };
-                let ns = self.cell(xt, st.take(), &w_hh, &b_hh);
+                let ns = self.cell(xt, st.take(), &w_hh, &b_hh, &gate_scale);
                 outs.push(Self::hidden_of(&ns));
                 st = Some(ns);
             }
@@ -204,11 +239,12 @@ impl FusedRnn {
         let bias = self.in_bias();
         let w_hh = self.w_hh.val();
         let b_hh = self.b_hh.val().reshape([1, g]);
+        let gate_scale = self.gate_scale(&b_hh);
         let mut outs = Vec::with_capacity(xs.len());
         let mut st: Option<State> = None;
         for x in xs {
             let xt = x.matmul(w_ih.clone()) + bias.clone();
-            let ns = self.cell(xt, st.take(), &w_hh, &b_hh);
+            let ns = self.cell(xt, st.take(), &w_hh, &b_hh, &gate_scale);
             outs.push(Self::hidden_of(&ns));
             st = Some(ns);
         }
