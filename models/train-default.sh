@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Reproduces models/default.sgw: synthetic demo data, training, int8 export (the same weights
-# given espeak-ng 1.51; the blob's notes name the data folder).
+# Reproduces models/default.sgw: synthetic demo data, training, int8 export (the blob's notes
+# name the data folder). The committed blob was trained (espeak-ng 1.51) before the LSTM cell
+# computed tanh as 2 sigmoid(2x) - 1 (2026-12-16): each step now agrees with that run to f32
+# rounding, not bit for bit, so a retrained model matches its figures statistically.
 # About 70 minutes on 2 CPU cores with ABLATION=1 (4000 steps at ~1 s, the two runs side by
 # side, one core each; measured: steps 2000 to 3000 in 16 min), plus the demo data. Needs
 # espeak-ng (Debian package `espeak-ng`). STEPS

@@ -4,7 +4,8 @@
 # train-default.sh; velocity and radius: the same made with --style-variation, so that gesture
 # speed and extent vary per phrase), then 1600 steps of models/style-STYLE.toml (the default
 # recipe with that style control), int8 export. About 30 minutes on one core plus the demo
-# data. Needs espeak-ng.
+# data. Needs espeak-ng. (Trained before the LSTM cell's tanh change of 2026-12-16: a
+# retrained model agrees statistically, not bit for bit; see train-default.sh.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 style=${1:-height}
