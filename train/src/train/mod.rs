@@ -6,7 +6,8 @@
 //! * [`optim`]: Adam, the Noam schedule, gradient clipping.
 //! * [`config`]: [`TrainConfig`] (TOML or the StyleGestures hparams JSON).
 //! * [`data`]: [`BatchSource`], the loop's data interface.
-//! * [`checkpoint`]: the checkpoint file; [`run`]: the loop, evaluation and benchmark.
+//! * [`checkpoint`]: the checkpoint file; [`run`]: the loop, evaluation and benchmark;
+//!   `step`: one step's loss and gradients (whole batch or parallel chunks).
 
 pub mod checkpoint;
 pub mod config;
@@ -18,6 +19,8 @@ pub mod model;
 pub mod optim;
 #[cfg(feature = "trainer")]
 pub mod run;
+#[cfg(feature = "trainer")]
+mod step;
 
 pub use config::{Cell, PriorKind, TrainConfig, TrainDevice};
 pub use data::{

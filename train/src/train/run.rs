@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::{bail, ensure, Context, Result};
 use burn::module::Module;
-use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::optim::ModuleOptimizer;
 use burn::tensor::Device;
 use serde_json::json;
 use stylegestures_runtime::rng::Pcg32;
@@ -21,7 +21,8 @@ use super::data::{
 };
 use super::init::init_params;
 use super::model::{read, TrainFlow};
-use super::optim::{adam, add_gradients, clip_gradients, noam_lr};
+use super::optim::{adam, clip_gradients, noam_lr};
+use super::step::{batch_tensors, loss_and_grads, model_from};
 use stylegestures::flow::params::FlowParams;
 
 /// File name of the JSON-lines log inside a run folder.
@@ -45,59 +46,6 @@ pub struct TrainSummary {
     pub steps_per_s: f64,
 }
 
-/// The loss (the mean nll over every item of `batch`) and its gradients, computed over
-/// `chunks` consecutive parts of the batch, each scaled by its share of the items, on the
-/// current rayon pool (in parallel when it has several threads) and summed in part order:
-/// the result depends on `chunks` but not on the number of threads. One chunk is the plain
-/// whole-batch step.
-fn loss_and_grads(
-    model: &TrainFlow,
-    batch: &TrainBatch,
-    chunks: usize,
-    dev: &Device,
-) -> Result<(f64, GradientsParams)> {
-    if chunks <= 1 {
-        let (x, c) = batch_tensors(model, batch, dev)?;
-        let loss_t = model.loss(x, c);
-        let loss = read(loss_t.clone())[0] as f64;
-        return Ok((loss, GradientsParams::from_grads(loss_t.backward(), model)));
-    }
-    use rayon::prelude::*;
-    let n = batch.batch as f64;
-    let parts = batch.split(chunks);
-    // Every part after the first works on a copy of the model: burn's autodiff merges graphs
-    // that share parameter nodes into one, behind one lock, which would serialise the parts
-    // (and deadlock when a part's backward, holding that lock, picks up another part's task
-    // on the rayon pool). The copies have the same parameter ids, so the gradients add up.
-    let params = model.to_params();
-    let flags = model.initialised_flags();
-    let copies: Vec<TrainFlow> = (1..parts.len())
-        .map(|_| model_from(&params, &flags, dev))
-        .collect();
-    let parts: Vec<Result<(f64, GradientsParams)>> = parts
-        .par_iter()
-        .enumerate()
-        .map(|(i, part)| {
-            let model = if i == 0 { model } else { &copies[i - 1] };
-            let (x, c) = batch_tensors(model, part, dev)?;
-            let loss_t = model.loss(x, c).mul_scalar(part.batch as f64 / n);
-            let loss = read(loss_t.clone())[0] as f64;
-            Ok((loss, GradientsParams::from_grads(loss_t.backward(), model)))
-        })
-        .collect();
-    let mut total = 0.0;
-    let mut grads: Option<GradientsParams> = None;
-    for part in parts {
-        let (loss, mut g) = part?;
-        total += loss;
-        match grads.as_mut() {
-            Some(acc) => add_gradients(model, acc, &mut g),
-            None => grads = Some(g),
-        }
-    }
-    Ok((total, grads.context("no batch chunks")?))
-}
-
 /// The CPU device (burn's `flex` backend): likelihoods, the benchmark, and training by default.
 pub fn device() -> Device {
     Device::flex()
@@ -118,30 +66,6 @@ pub fn train_device(kind: TrainDevice) -> Result<Device> {
 
 fn checkpoint_path(run_dir: &Path) -> std::path::PathBuf {
     run_dir.join(CHECKPOINT_FILE)
-}
-
-/// Builds the autodiff model and sets the ActNorm flags.
-fn model_from(params: &FlowParams, flags: &[bool], dev: &Device) -> TrainFlow {
-    let mut m = TrainFlow::from_params(params, dev);
-    m.set_initialised(flags);
-    m
-}
-
-fn batch_tensors(
-    model: &TrainFlow,
-    b: &TrainBatch,
-    dev: &Device,
-) -> Result<(burn::tensor::Tensor<3>, burn::tensor::Tensor<3>)> {
-    b.check()?;
-    ensure!(
-        b.pose_dim == model.pose_dim && b.cond_dim == model.cond_dim(),
-        "batch has pose/cond dims {}/{}, the model {}/{}",
-        b.pose_dim,
-        b.cond_dim,
-        model.pose_dim,
-        model.cond_dim()
-    );
-    Ok(model.inputs(&b.x, &b.cond, b.batch, b.frames, dev))
 }
 
 /// Mean NLL (bits per frame) over `batches`, on the non-autodiff copy of the model.
