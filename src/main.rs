@@ -517,6 +517,8 @@ fn run(cli: Cli) -> Result<()> {
             )?;
             if json {
                 out!("{}", serde_json::to_string_pretty(&results)?);
+            } else {
+                out!("\n{}", evaluate::summary_text(&results).trim_end());
             }
         }
         Command::Inspect { model, json } => {

@@ -17,7 +17,10 @@
 //! (1 cm/s bins to 50 cm/s), and beat alignment: the hands' motion beats (local minima of
 //! their speed) scored by a Gaussian (sigma 0.3 s) of the distance to the nearest audio
 //! onset, against the file's own audio and against another file's (mismatched) audio, which
-//! must score lower if the beats follow the speech. Audio onsets: 20 fps frames above
+//! must score lower if the beats follow the speech. Jerk and speeds are also given over the
+//! joints the model drives (its pose joints) alone: the others it holds still, and where the
+//! ground truth moves them (the demo data's capture noise on the legs) they lower the
+//! all-joint jerk and raise the all-joint distance whatever the model does. Audio onsets: 20 fps frames above
 //! -40 dBFS whose loudness rose by at least 3 dB from the frame before, at a local maximum of
 //! that rise.
 
@@ -123,6 +126,12 @@ pub struct FileRatios {
     /// Hellinger distance of each sample's speed histogram to the ground truth's (empty
     /// without a ground truth).
     pub speed_hellinger: Vec<f64>,
+    /// The ground truth's mean jerk over the joints the model drives.
+    pub ground_truth_jerk_driven: Option<f64>,
+    /// The samples' mean jerk over the joints the model drives, one per seed.
+    pub model_jerk_driven: Vec<f64>,
+    /// As `speed_hellinger`, over the joints the model drives.
+    pub speed_hellinger_driven: Vec<f64>,
     /// The ground truth's beat alignment with its own audio.
     pub ground_truth_beats: Option<f64>,
     /// Each sample's beat alignment with the audio it was made from.
@@ -165,11 +174,23 @@ impl FileRatios {
         let truth_beats = self
             .ground_truth_beats
             .map_or(String::new(), |b| format!(", ground truth beats {b:.3}"));
+        let driven_jerk = match self.ground_truth_jerk_driven {
+            Some(gj) if !self.model_jerk_driven.is_empty() => format!(
+                " (driven joints {gj:.0}, {:.0})",
+                mean(&self.model_jerk_driven)
+            ),
+            _ => String::new(),
+        };
+        let driven_hellinger = if self.speed_hellinger_driven.is_empty() {
+            String::new()
+        } else {
+            format!(" (driven joints {:.3})", mean(&self.speed_hellinger_driven))
+        };
         match (self.ground_truth, self.ground_truth_jerk) {
             (Some(g), Some(gj)) => format!(
                 "{}: speech/pause ground truth {g:.2}, model {ratios} (mean {:.2}, lowest {:.0}% of \
-                 the ground truth); jerk ground truth {gj:.0}, model {:.0}; speed Hellinger \
-                 {:.3}{beats}{truth_beats}",
+                 the ground truth); jerk ground truth {gj:.0}, model {:.0}{driven_jerk}; speed \
+                 Hellinger {:.3}{driven_hellinger}{beats}{truth_beats}",
                 self.file.display(),
                 self.mean(),
                 100.0 * lowest / g,
@@ -186,6 +207,86 @@ impl FileRatios {
     }
 }
 
+/// A sample's ratio counts as following the speech as its ground truth does when it reaches
+/// this share of the ground truth's ratio (the bundled model's target, docs/training.md).
+pub const GROUND_TRUTH_SHARE: f64 = 0.7;
+
+/// Mean over files of each file's mean sample figure divided by its ground truth's.
+fn mean_ratio_to_truth(
+    files: &[&FileRatios],
+    model: impl Fn(&FileRatios) -> f64,
+    truth: impl Fn(&FileRatios) -> Option<f64>,
+) -> f64 {
+    mean(
+        &files
+            .iter()
+            .filter_map(|r| Some(model(r) / truth(r)?))
+            .collect::<Vec<_>>(),
+    )
+}
+
+/// The figures over all files: the held-out files' means against their ground truth, and the
+/// other files' ratios.
+pub fn summary_text(results: &[FileRatios]) -> String {
+    let (held, other): (Vec<&FileRatios>, Vec<&FileRatios>) =
+        results.iter().partition(|r| r.ground_truth.is_some());
+    let mut s = String::new();
+    if !held.is_empty() {
+        let reaching = held
+            .iter()
+            .filter(|r| {
+                let g = r.ground_truth.unwrap_or(f64::INFINITY);
+                r.model.iter().all(|&m| m >= GROUND_TRUTH_SHARE * g)
+            })
+            .count();
+        let all = |f: fn(&FileRatios) -> &Vec<f64>| {
+            mean(&held.iter().map(|r| mean(f(r))).collect::<Vec<_>>())
+        };
+        s.push_str(&format!(
+            "held-out files ({}): speech/pause {:.2} (ground truth {:.2}); {reaching} files with \
+             every seed at {:.0}% of the ground truth's or more\n",
+            held.len(),
+            all(|r| &r.model),
+            mean(
+                &held
+                    .iter()
+                    .filter_map(|r| r.ground_truth)
+                    .collect::<Vec<_>>()
+            ),
+            100.0 * GROUND_TRUTH_SHARE,
+        ));
+        s.push_str(&format!(
+            "  jerk {:.2}x the ground truth's (driven joints {:.2}x); speed Hellinger {:.3} \
+             (driven joints {:.3}); beats {:.3} (mismatched audio {:.3}, ground truth {:.3})\n",
+            mean_ratio_to_truth(&held, |r| mean(&r.model_jerk), |r| r.ground_truth_jerk),
+            mean_ratio_to_truth(
+                &held,
+                |r| mean(&r.model_jerk_driven),
+                |r| r.ground_truth_jerk_driven
+            ),
+            all(|r| &r.speed_hellinger),
+            all(|r| &r.speed_hellinger_driven),
+            all(|r| &r.beat_alignment),
+            all(|r| &r.beat_alignment_mismatched),
+            mean(
+                &held
+                    .iter()
+                    .filter_map(|r| r.ground_truth_beats)
+                    .collect::<Vec<_>>()
+            ),
+        ));
+    }
+    for r in &other {
+        let lowest = r.model.iter().copied().fold(f64::INFINITY, f64::min);
+        s.push_str(&format!(
+            "{}: speech/pause {:.2} (lowest seed {lowest:.2})\n",
+            r.file.display(),
+            r.mean()
+        ));
+    }
+    s
+}
+
 /// Samples `model` on `wav` for each seed at `temperature` and scores each sample; with
 /// `truth`, scores that BVH too. `mismatched_onsets` are another file's audio onsets.
 pub fn evaluate_file(
@@ -200,6 +301,8 @@ pub fn evaluate_file(
     if (model_fps - FPS).abs() > 1e-6 {
         bail!("the model runs at {model_fps} fps; the measure needs 20 fps");
     }
+    let driven = driven_joints(model);
+    let driven: Vec<&str> = driven.iter().map(String::as_str).collect();
     let audio = read_wav(wav)?;
     let rms = frame_rms(&audio);
     let onsets = audio_onsets_s(&rms);
@@ -209,7 +312,7 @@ pub fn evaluate_file(
                 .with_context(|| format!("{}", path.display()))?;
             let ratio = speech_pause_ratio(&rms, &arm_channels(&bvh))
                 .with_context(|| format!("{}", path.display()))?;
-            Some((ratio, motion_figures(&bvh)))
+            Some((ratio, motion_figures(&bvh, &driven)))
         }
         None => None,
     };
@@ -221,6 +324,12 @@ pub fn evaluate_file(
         ground_truth_jerk: truth.as_ref().map(|t| t.1.jerk),
         model_jerk: Vec::new(),
         speed_hellinger: Vec::new(),
+        ground_truth_jerk_driven: truth
+            .as_ref()
+            .and_then(|t| t.1.subset.as_ref())
+            .map(|s| s.jerk),
+        model_jerk_driven: Vec::new(),
+        speed_hellinger_driven: Vec::new(),
         ground_truth_beats: truth
             .as_ref()
             .map(|t| beat_alignment(&t.1.beats_s, &onsets, BEAT_SIGMA_S)),
@@ -235,12 +344,19 @@ pub fn evaluate_file(
             Ok::<_, anyhow::Error>((speech_pause_ratio(&rms, &arm_channels(&bvh))?, bvh))
         })()
         .with_context(|| format!("{}, seed {seed}", wav.display()))?;
-        let fig = motion_figures(&sample.1);
+        let fig = motion_figures(&sample.1, &driven);
         out.model.push(sample.0);
         out.model_jerk.push(fig.jerk);
+        if let Some(sub) = &fig.subset {
+            out.model_jerk_driven.push(sub.jerk);
+        }
         if let Some((_, truth_fig)) = &truth {
             out.speed_hellinger
                 .push(hellinger(&fig.speeds, &truth_fig.speeds));
+            if let (Some(a), Some(b)) = (&fig.subset, &truth_fig.subset) {
+                out.speed_hellinger_driven
+                    .push(hellinger(&a.speeds, &b.speeds));
+            }
         }
         out.beat_alignment
             .push(beat_alignment(&fig.beats_s, &onsets, BEAT_SIGMA_S));
@@ -251,6 +367,17 @@ pub fn evaluate_file(
     }
     out.onsets_s = onsets;
     Ok(out)
+}
+
+/// The names of the joints whose rotations the model generates (none without a skeleton).
+pub fn driven_joints(model: &Model<'_>) -> Vec<String> {
+    model.blob().skeleton.as_ref().map_or(Vec::new(), |sk| {
+        sk.pose_joints
+            .split('\n')
+            .filter(|n| !n.is_empty())
+            .map(str::to_owned)
+            .collect()
+    })
 }
 
 /// The held-out files of a `make-demo-data`-style folder (`heldout.txt`), as (wav, bvh) pairs.

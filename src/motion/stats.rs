@@ -110,16 +110,41 @@ pub struct MotionFigures {
     pub speeds: Vec<f64>,
     /// Motion beats of the hands (joints named `*Hand`), seconds.
     pub beats_s: Vec<f64>,
+    /// Jerk and speeds over the chosen subset of joints only, where the motion has them all.
+    pub subset: Option<JointFigures>,
 }
 
-/// Jerk, speed histogram and hand beats of `bvh`.
-pub fn motion_figures(bvh: &Bvh) -> MotionFigures {
+/// Jerk and root-relative speed histogram over some of a motion's joints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointFigures {
+    pub jerk: f64,
+    pub speeds: Vec<f64>,
+}
+
+/// Jerk, speed histogram and hand beats of `bvh`, over every joint; and jerk and speeds over
+/// the joints named in `subset` (for a model: the joints it drives, so that joints it holds
+/// still do not hide how it moves the others), `None` if a name is missing.
+pub fn motion_figures(bvh: &Bvh, subset: &[&str]) -> MotionFigures {
     let fps = bvh.fps();
     let pos = joint_positions(bvh);
     let rel = root_relative(&pos);
     let hands: Vec<usize> = (0..bvh.joints.len())
         .filter(|&j| bvh.joints[j].name.ends_with("Hand"))
         .collect();
+    let subset = subset
+        .iter()
+        .map(|n| bvh.joint_index(n))
+        .collect::<Option<Vec<usize>>>()
+        .filter(|s| !s.is_empty())
+        .map(|s| JointFigures {
+            jerk: mean_jerk(&select_joints(&pos, &s), fps),
+            speeds: speed_histogram(
+                &select_joints(&rel, &s),
+                fps,
+                SPEED_BIN_CM_S,
+                SPEED_TOP_CM_S,
+            ),
+        });
     MotionFigures {
         jerk: mean_jerk(&pos, fps),
         speeds: speed_histogram(&rel, fps, SPEED_BIN_CM_S, SPEED_TOP_CM_S),
@@ -127,7 +152,21 @@ pub fn motion_figures(bvh: &Bvh) -> MotionFigures {
             .into_iter()
             .map(|f| f as f64 / fps)
             .collect(),
+        subset,
     }
+}
+
+/// The positions of `joints` only, in that order (`[frame][k]`).
+fn select_joints(positions: &[Vec<DVec3>], joints: &[usize]) -> Vec<Vec<DVec3>> {
+    positions
+        .iter()
+        .map(|frame| {
+            joints
+                .iter()
+                .filter_map(|&j| frame.get(j).copied())
+                .collect()
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -149,6 +188,31 @@ mod tests {
         let q = [0.0, 0.0, 1.0];
         assert!(hellinger(&p, &p) < 1e-9);
         assert!((hellinger(&p, &q) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn subset_figures_cover_only_the_named_joints() {
+        // Four joints; only Hand moves (Arm swings it), so over Hand alone the jerk is 4x the
+        // all-joint mean and the speeds have no still joints.
+        let mut text = String::from(
+            "HIERARCHY\nROOT Hips\n{\nOFFSET 0 0 0\nCHANNELS 3 Xposition Yposition Zposition\n\
+             JOINT Arm\n{\nOFFSET 0 10 0\nCHANNELS 1 Zrotation\nJOINT Hand\n{\nOFFSET 10 0 0\n\
+             CHANNELS 1 Zrotation\nEnd Site\n{\nOFFSET 1 0 0\n}\n}\n}\n\
+             JOINT Leg\n{\nOFFSET 0 -10 0\nCHANNELS 1 Zrotation\nEnd Site\n{\nOFFSET 0 -1 0\n}\n}\n}\n\
+             MOTION\nFrames: 12\nFrame Time: 0.05\n",
+        );
+        for f in 0..12 {
+            let swing = 20.0 * (f as f64 * 0.7).sin();
+            text.push_str(&format!("0 0 0 {swing} 0 0\n"));
+        }
+        let bvh = Bvh::parse(&text).unwrap();
+        let fig = motion_figures(&bvh, &["Hand"]);
+        let sub = fig.subset.expect("Hand is in the motion");
+        assert!(fig.jerk > 0.0);
+        assert!((sub.jerk - 4.0 * fig.jerk).abs() < 1e-9 * sub.jerk);
+        assert_eq!(sub.speeds[0], 0.0, "no still joint in the subset");
+        assert!(fig.speeds[0] >= 0.75, "three of four joints are still");
+        assert!(motion_figures(&bvh, &["Hand", "Nope"]).subset.is_none());
     }
 
     #[test]
