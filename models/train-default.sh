@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # Reproduces models/default.sgw: synthetic demo data, training, int8 export (the blob's notes
-# name the data folder). The committed blob was trained (espeak-ng 1.51) before the LSTM cell
-# computed tanh as 2 sigmoid(2x) - 1 (2026-12-16): each step now agrees with that run to f32
-# rounding, not bit for bit, so a retrained model matches its figures statistically.
-# About 70 minutes on 2 CPU cores with ABLATION=1 (4000 steps at ~1 s, the two runs side by
-# side, one core each; measured: steps 2000 to 3000 in 16 min), plus the demo data. Needs
-# espeak-ng (Debian package `espeak-ng`). STEPS
+# name the data folder). The committed blob was trained with this recipe and this trainer
+# (2026-12-16, espeak-ng 1.51; the config's `keep_checkpoints` was 40 to score checkpoints,
+# which changes no bit of training).
+# About 45 minutes on 2 CPU cores with ABLATION=1 (4000 steps at ~1.5 steps/s, the two runs
+# side by side, one core each; measured: 43 minutes for both), plus the demo data (~5 min).
+# Needs espeak-ng (Debian package `espeak-ng`). STEPS
 # overrides the number of steps; ABLATION=1 also trains the same model with the speech zeroed
 # (runs/default-zero-control), for the comparison in the README.
 set -euo pipefail

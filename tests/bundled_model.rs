@@ -94,12 +94,12 @@ fn arms_move_more_in_speech_than_in_pauses() {
     // The mode (temperature 0), frame to frame.
     let mode = synth_audio(&m, &audio, 0, 0.0).unwrap();
     let mode_ratio = speech_pause_ratio(&mode.features, d, &arm, &labels, 1);
-    // Samples (temperature 1), three seeds: displacement over 0.25 s, because the sampled
-    // frame-to-frame jitter (the data's capture noise, which the model learnt) is the same in
-    // speech and in pauses.
+    // Samples at the model's default temperature, three seeds: displacement over 0.25 s,
+    // because the sampled frame-to-frame jitter (the data's capture noise, which the model
+    // learnt) is the same in speech and in pauses.
     let sampled: Vec<f64> = (0..3)
         .map(|seed| {
-            let p = synth_audio(&m, &audio, seed, 1.0).unwrap();
+            let p = synth_audio(&m, &audio, seed, m.default_temperature()).unwrap();
             speech_pause_ratio(&p.features, d, &arm, &labels, 5)
         })
         .collect();
