@@ -491,4 +491,49 @@ mod tests {
         assert!(e.downcast_ref::<TooFewFrames>().is_some(), "{e}");
         assert!(speech_pause_ratio(&[], &[]).is_err());
     }
+
+    fn scored(file: &str, truth: Option<f64>, model: &[f64]) -> FileRatios {
+        FileRatios {
+            file: PathBuf::from(file),
+            temperature: 1.0,
+            ground_truth: truth,
+            model: model.to_vec(),
+            ground_truth_jerk: truth.map(|_| 100.0),
+            model_jerk: vec![150.0; model.len()],
+            speed_hellinger: vec![0.2; model.len()],
+            ground_truth_jerk_driven: truth.map(|_| 200.0),
+            model_jerk_driven: vec![400.0; model.len()],
+            speed_hellinger_driven: vec![0.1; model.len()],
+            ground_truth_beats: truth.map(|_| 0.8),
+            beat_alignment: vec![0.7; model.len()],
+            beat_alignment_mismatched: vec![0.6; model.len()],
+            onsets_s: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_summary_counts_files_whose_every_seed_reaches_the_share() {
+        let results = [
+            scored("a.wav", Some(10.0), &[7.0, 9.0]),
+            scored("b.wav", Some(10.0), &[8.0, 6.8]),
+            scored("real.wav", None, &[3.0, 2.0]),
+        ];
+        let text = summary_text(&results);
+        assert!(
+            text.contains("held-out files (2): speech/pause 7.70 (ground truth 10.00); 1 files"),
+            "{text}"
+        );
+        assert!(
+            text.contains("jerk 1.50x the ground truth's (driven joints 2.00x)"),
+            "{text}"
+        );
+        assert!(
+            text.contains("speed Hellinger 0.200 (driven joints 0.100)"),
+            "{text}"
+        );
+        assert!(
+            text.contains("real.wav: speech/pause 2.50 (lowest seed 2.00)"),
+            "{text}"
+        );
+    }
 }
