@@ -20,9 +20,9 @@
 //! must score lower if the beats follow the speech. Jerk and speeds are also given over the
 //! joints the model drives (its pose joints) alone: the others it holds still, and where the
 //! ground truth moves them (the demo data's capture noise on the legs) they lower the
-//! all-joint jerk and raise the all-joint distance whatever the model does. Audio onsets: 20 fps frames above
-//! -40 dBFS whose loudness rose by at least 3 dB from the frame before, at a local maximum of
-//! that rise.
+//! all-joint jerk and raise the all-joint distance whatever the model does. Audio onsets: 20
+//! fps frames above -40 dBFS whose loudness rose by at least 3 dB from the frame before, at a
+//! local maximum of that rise.
 
 use crate::audio::read_wav;
 use crate::motion::bvh::Bvh;
@@ -243,8 +243,8 @@ pub fn summary_text(results: &[FileRatios]) -> String {
             mean(&held.iter().map(|r| mean(f(r))).collect::<Vec<_>>())
         };
         s.push_str(&format!(
-            "held-out files ({}): speech/pause {:.2} (ground truth {:.2}); {reaching} files with \
-             every seed at {:.0}% of the ground truth's or more\n",
+            "held-out files ({}): speech/pause {:.2} (ground truth {:.2}); every seed at {:.0}% of \
+             the ground truth's or more on {reaching} of {} files\n",
             held.len(),
             all(|r| &r.model),
             mean(
@@ -254,6 +254,7 @@ pub fn summary_text(results: &[FileRatios]) -> String {
                     .collect::<Vec<_>>()
             ),
             100.0 * GROUND_TRUTH_SHARE,
+            held.len(),
         ));
         s.push_str(&format!(
             "  jerk {:.2}x the ground truth's (driven joints {:.2}x); speed Hellinger {:.3} \
@@ -520,7 +521,10 @@ mod tests {
         ];
         let text = summary_text(&results);
         assert!(
-            text.contains("held-out files (2): speech/pause 7.70 (ground truth 10.00); 1 files"),
+            text.contains(
+                "held-out files (2): speech/pause 7.70 (ground truth 10.00); every seed at 70% \
+                 of the ground truth's or more on 1 of 2 files"
+            ),
             "{text}"
         );
         assert!(
