@@ -242,17 +242,15 @@ pub fn summary_text(results: &[FileRatios]) -> String {
         let all = |f: fn(&FileRatios) -> &Vec<f64>| {
             mean(&held.iter().map(|r| mean(f(r))).collect::<Vec<_>>())
         };
+        let truth = |f: fn(&FileRatios) -> Option<f64>| {
+            mean(&held.iter().filter_map(|r| f(r)).collect::<Vec<_>>())
+        };
         s.push_str(&format!(
             "held-out files ({}): speech/pause {:.2} (ground truth {:.2}); every seed at {:.0}% of \
              the ground truth's or more on {reaching} of {} files\n",
             held.len(),
             all(|r| &r.model),
-            mean(
-                &held
-                    .iter()
-                    .filter_map(|r| r.ground_truth)
-                    .collect::<Vec<_>>()
-            ),
+            truth(|r| r.ground_truth),
             100.0 * GROUND_TRUTH_SHARE,
             held.len(),
         ));
@@ -269,12 +267,7 @@ pub fn summary_text(results: &[FileRatios]) -> String {
             all(|r| &r.speed_hellinger_driven),
             all(|r| &r.beat_alignment),
             all(|r| &r.beat_alignment_mismatched),
-            mean(
-                &held
-                    .iter()
-                    .filter_map(|r| r.ground_truth_beats)
-                    .collect::<Vec<_>>()
-            ),
+            truth(|r| r.ground_truth_beats),
         ));
     }
     for r in &other {
