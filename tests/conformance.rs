@@ -110,3 +110,38 @@ fn arena_too_small_and_wrong_lengths_are_errors() {
     assert!(synth.set_temperature(-1.0).is_err());
     assert!(synth.push_control(&[0.0; 27], &mut sink).is_ok());
 }
+
+/// An original-code style model (C = 28: 27 mel bands, then the style value; the shape of
+/// the reference's MG-H/V/R runs, made with its Glow class, see the fixture README): import
+/// finds the style channel, and synthesis matches the reference with either style value, so
+/// the style reaches the coupling nets in the reference's column. The two style values move
+/// the reference poses by up to 0.14, far outside the f32 budget.
+#[test]
+fn an_original_style_model_imports_and_matches_the_reference() {
+    let blob = import_fixture("style_lstm", Quant::F32);
+    let m = model(&blob).unwrap();
+    let s = m.sizes();
+    assert_eq!(s.control, 28, "27 mel bands and the style value");
+    let style = m.style().expect("a style channel");
+    assert_eq!(style.kind, stylegestures_weights::StyleKind::Unknown);
+    let mut fx = npz("style_lstm", "fixture_b_reverse.npz");
+    for (control, sampled) in [
+        ("control", "sampled"),
+        ("control_style_swapped", "sampled_style_swapped"),
+    ] {
+        let swap = |fx: &mut std::collections::BTreeMap<_, _>, from: &str, to: &str| {
+            let a = fx.get(from).cloned().unwrap();
+            fx.insert(to.to_string(), a);
+        };
+        swap(&mut fx, control, "control");
+        swap(&mut fx, sampled, "sampled");
+        for b in 0..2 {
+            let poses =
+                synth_control(&m, &control_item(&fx, b), Some(&z_item(&fx, b)), 0, 1.0).unwrap();
+            let generated = &poses.standardised[s.seqlen * s.pose..];
+            let err = max_abs_diff(generated, &sampled_item(&fx, b));
+            eprintln!("style_lstm {sampled} item {b}: f32 max abs error {err:.3e}");
+            assert!(err <= 1e-4, "{sampled} item {b}: {err}");
+        }
+    }
+}
