@@ -220,6 +220,33 @@ fn mac_vnni(acc: __m512i, w: __m512i, x: __m512i) -> __m512i {
     _mm512_dpwssd_epi32(acc, w, x)
 }
 
+/// The lane sums of four accumulators, `[sum(a[0]), .., sum(a[3])]`, by interleaving them
+/// (about a third of the instructions of four separate reductions, which short rows feel).
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn reduce4(a: [__m512i; 4]) -> [i32; 4] {
+    // Per 128-bit lane: [a0 a1 a0 a1] and [a2 a3 a2 a3] halves summed, then [a0 a1 a2 a3].
+    let s01 = _mm512_add_epi32(
+        _mm512_unpacklo_epi32(a[0], a[1]),
+        _mm512_unpackhi_epi32(a[0], a[1]),
+    );
+    let s23 = _mm512_add_epi32(
+        _mm512_unpacklo_epi32(a[2], a[3]),
+        _mm512_unpackhi_epi32(a[2], a[3]),
+    );
+    let s = _mm512_add_epi32(
+        _mm512_unpacklo_epi64(s01, s23),
+        _mm512_unpackhi_epi64(s01, s23),
+    );
+    // The four 128-bit lanes summed.
+    let h = _mm256_add_epi32(_mm512_castsi512_si256(s), _mm512_extracti64x4_epi64::<1>(s));
+    let q = _mm_add_epi32(_mm256_castsi256_si128(h), _mm256_extracti128_si256::<1>(h));
+    let mut out = [0i32; 4];
+    // SAFETY: `out` is 16 writable bytes; storeu needs no alignment.
+    unsafe { _mm_storeu_si128(out.as_mut_ptr().cast(), q) };
+    out
+}
+
 /// The int8 dot products of one AVX-512 variant, whose multiply-accumulate is `$mac`:
 /// `$dot`, the exact i32 sum of one row against one block of `xq`, and `$dot4`, four rows'
 /// sums (the activations loaded once for the four rows). 32 columns per step, the last
@@ -242,34 +269,50 @@ macro_rules! int8_dots {
             let rp = rows.map(|r| r.as_ptr());
             let mut acc = [_mm512_setzero_si512(); 4];
             let mut c = 0;
-            while c + 32 <= n {
-                // SAFETY: c + 32 <= n: 32 i16 of `xq` and 32 bytes of each row from c are in
+            // 64 columns (one cache line of each row) per step: one prefetch per line.
+            while c + 64 <= n {
+                // SAFETY: c + 64 <= n: 64 i16 of `xq` and 64 bytes of each row from c are in
                 // bounds.
-                let xv = unsafe { _mm512_loadu_si512(xp.add(c).cast()) };
+                let (x0, x1) = unsafe {
+                    (
+                        _mm512_loadu_si512(xp.add(c).cast()),
+                        _mm512_loadu_si512(xp.add(c + 32).cast()),
+                    )
+                };
                 for (a, p) in acc.iter_mut().zip(rp) {
                     // The same columns of the next four rows (they follow these in memory): a
                     // prefetch is only a hint and dereferences nothing, so any address will do.
                     _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(c + PREFETCH_AHEAD * n).cast());
                     // SAFETY: as above.
-                    let wv = _mm512_cvtepi8_epi16(unsafe { _mm256_loadu_si256(p.add(c).cast()) });
-                    *a = $mac(*a, wv, xv);
+                    let (w0, w1) = unsafe {
+                        (
+                            _mm512_cvtepi8_epi16(_mm256_loadu_si256(p.add(c).cast())),
+                            _mm512_cvtepi8_epi16(_mm256_loadu_si256(p.add(c + 32).cast())),
+                        )
+                    };
+                    *a = $mac($mac(*a, w0, x0), w1, x1);
                 }
-                c += 32;
+                c += 64;
             }
-            if c < n {
-                let k: __mmask32 = (1u32 << (n - c)) - 1;
-                // SAFETY: only the n - c (< 32) lanes in bounds are enabled; masked-off lanes
-                // are not read (AVX-512 fault suppression).
+            while c < n {
+                let k: __mmask32 = if n - c >= 32 {
+                    u32::MAX
+                } else {
+                    (1u32 << (n - c)) - 1
+                };
+                // SAFETY: only the lanes in bounds (c + 32 <= n, or the n - c < 32 left) are
+                // enabled; masked-off lanes are not read (AVX-512 fault suppression).
                 let xv = unsafe { _mm512_maskz_loadu_epi16(k, xp.add(c)) };
                 for (a, p) in acc.iter_mut().zip(rp) {
-                    // SAFETY: as above, n - c bytes of each row from c are in bounds.
+                    // SAFETY: as above, for the same columns of each row.
                     let wv = _mm512_cvtepi8_epi16(unsafe {
                         _mm256_maskz_loadu_epi8(k, p.add(c).cast())
                     });
                     *a = $mac(*a, wv, xv);
                 }
+                c += 32;
             }
-            acc.map(|a| _mm512_reduce_add_epi32(a))
+            reduce4(acc)
         }
     };
 }
