@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Reproduces models/default.sgw: synthetic demo data, training, int8 export (the blob's notes
-# name the data folder). The committed blob was trained with this recipe and this trainer
-# (2026-12-16, espeak-ng 1.51; the config's `keep_checkpoints` was 40 to score checkpoints,
-# which changes no bit of training).
+# name the data folder). The committed blob was trained with this recipe (2026-12-16,
+# espeak-ng 1.51; the config's `keep_checkpoints` was 40 to score checkpoints, which changes
+# no bit of training) just before gemm's AVX-512 kernels were turned on: a retrained model
+# agrees with it statistically, bit for bit only with the same matrix kernels.
 # About 45 minutes on 2 CPU cores with ABLATION=1 (4000 steps at ~1.5 steps/s, the two runs
 # side by side, one core each; measured: 43 minutes for both), plus the demo data (~5 min).
 # Needs espeak-ng (Debian package `espeak-ng`). STEPS
