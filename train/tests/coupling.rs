@@ -16,10 +16,12 @@
 //! the same seed and data, gave speech 117.08 against zeroed 125.47 bits/frame before a
 //! change of the last bits of the LSTM's tanh (590cb04) and 123.66 against 125.97 after it
 //! (bitwise the same with gemm's AVX-512 kernels on or off); other seeds and recipes gave
-//! margins from -9 to +15 bits, more steps or more files no wider ones. The 44 still channels'
-//! white noise is most of either nll, and the speech model pays several bits for fitting it
-//! with its extra inputs, about what the one driven channel gains. The samples' correlation
-//! with the loudness was 0.92-0.99 in every one of those runs, so that is what is asserted.
+//! margins from -19 to +15 bits: 800 steps overfit the 7 training files (both nlls rise, the
+//! speech model's more), 24 files bring both near the still channels' noise. The 44 still
+//! channels' white noise is most of either nll, and the speech model pays several bits for
+//! fitting it with its extra inputs, about what the one driven channel gains with its past
+//! visible. The samples' |correlation| with the loudness was 0.92-0.99 in every one of those
+//! runs where it was measured, so that is what is asserted.
 
 use std::path::Path;
 use stylegestures::audio::Audio;
