@@ -124,22 +124,16 @@ fn an_original_style_model_imports_and_matches_the_reference() {
     assert_eq!(s.control, 28, "27 mel bands and the style value");
     let style = m.style().expect("a style channel");
     assert_eq!(style.kind, stylegestures_weights::StyleKind::Unknown);
-    let mut fx = npz("style_lstm", "fixture_b_reverse.npz");
+    let fx = npz("style_lstm", "fixture_b_reverse.npz");
     for (control, sampled) in [
         ("control", "sampled"),
         ("control_style_swapped", "sampled_style_swapped"),
     ] {
-        let swap = |fx: &mut std::collections::BTreeMap<_, _>, from: &str, to: &str| {
-            let a = fx.get(from).cloned().unwrap();
-            fx.insert(to.to_string(), a);
-        };
-        swap(&mut fx, control, "control");
-        swap(&mut fx, sampled, "sampled");
         for b in 0..2 {
-            let poses =
-                synth_control(&m, &control_item(&fx, b), Some(&z_item(&fx, b)), 0, 1.0).unwrap();
+            let control = control_item_of(&fx, control, b);
+            let poses = synth_control(&m, &control, Some(&z_item(&fx, b)), 0, 1.0).unwrap();
             let generated = &poses.standardised[s.seqlen * s.pose..];
-            let err = max_abs_diff(generated, &sampled_item(&fx, b));
+            let err = max_abs_diff(generated, &sampled_item_of(&fx, sampled, b));
             eprintln!("style_lstm {sampled} item {b}: f32 max abs error {err:.3e}");
             assert!(err <= 1e-4, "{sampled} item {b}: {err}");
         }

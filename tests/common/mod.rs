@@ -57,7 +57,16 @@ pub fn npz(name: &str, file: &str) -> std::collections::BTreeMap<String, Array> 
 
 /// Fixture B's control for batch item `b` as an N x C array.
 pub fn control_item(fx: &std::collections::BTreeMap<String, Array>, b: usize) -> Array {
-    let c = &fx["control"];
+    control_item_of(fx, "control", b)
+}
+
+/// [`control_item`] of the control stored under `key` (a fixture may hold more than one).
+pub fn control_item_of(
+    fx: &std::collections::BTreeMap<String, Array>,
+    key: &str,
+    b: usize,
+) -> Array {
+    let c = &fx[key];
     let (n, ch) = (c.shape[1], c.shape[2]);
     Array {
         shape: vec![n, ch],
@@ -82,7 +91,16 @@ pub fn z_item(fx: &std::collections::BTreeMap<String, Array>, b: usize) -> Array
 
 /// Fixture B's reference poses for item `b`: frames x D.
 pub fn sampled_item(fx: &std::collections::BTreeMap<String, Array>, b: usize) -> Vec<f32> {
-    let s = &fx["sampled"];
+    sampled_item_of(fx, "sampled", b)
+}
+
+/// [`sampled_item`] of the poses stored under `key`.
+pub fn sampled_item_of(
+    fx: &std::collections::BTreeMap<String, Array>,
+    key: &str,
+    b: usize,
+) -> Vec<f32> {
+    let s = &fx[key];
     let (frames, d) = (s.shape[1], s.shape[2]);
     s.data[b * frames * d..(b + 1) * frames * d].to_vec()
 }

@@ -249,8 +249,8 @@ fn reduce4(a: [__m512i; 4]) -> [i32; 4] {
 
 /// The int8 dot products of one AVX-512 variant, whose multiply-accumulate is `$mac`:
 /// `$dot`, the exact i32 sum of one row against one block of `xq`, and `$dot4`, four rows'
-/// sums (the activations loaded once for the four rows). 32 columns per step, the last
-/// `n % 32` through masked loads.
+/// sums (the activations loaded once for the four rows). 64 columns per step, then the
+/// rest 32 at a time through masked loads (the last `n % 32` lanes masked off).
 macro_rules! int8_dots {
     ($features:literal, $mac:ident, $dot:ident, $dot4:ident) => {
         #[target_feature(enable = $features)]
