@@ -160,15 +160,16 @@ fn non_finite_weights_are_refused() {
 fn with_temperature_bytes(t: f32) -> Vec<u8> {
     // Version 2's section: the temperature (f32, 4 bytes), then the coupling scale (the
     // sigmoid: one varint byte, 0); then version 3's: no style channel (None: one byte, 0);
-    // then the CRC.
+    // then version 4's: no root motion (None: one byte, 0); then the CRC.
     let mut m = blob();
-    assert_eq!(m[m.len() - 5], 0, "the fixture has no style channel");
+    assert_eq!(m[m.len() - 5], 0, "the fixture has no root motion");
+    assert_eq!(m[m.len() - 6], 0, "the fixture has no style channel");
     assert_eq!(
-        m[m.len() - 6],
+        m[m.len() - 7],
         0,
         "the fixture's coupling scale is the sigmoid"
     );
-    let at = m.len() - 10;
+    let at = m.len() - 11;
     m[at..at + 4].copy_from_slice(&t.to_le_bytes());
     fix_crc(&mut m);
     m
@@ -183,8 +184,8 @@ fn version_1_blobs_still_load_with_temperature_1() {
     let v1 = decoded.to_vec().unwrap();
     assert_eq!(
         v1.len(),
-        b.len() - 6,
-        "version 1 has no version-2 or version-3 section"
+        b.len() - 7,
+        "version 1 has no version-2, -3 or -4 section"
     );
     let back = Blob::from_bytes(&v1).unwrap();
     assert_eq!(back.version, 1);
@@ -198,7 +199,11 @@ fn version_2_blobs_still_load_without_a_style_channel() {
     let mut decoded = Blob::from_bytes(&b).unwrap();
     decoded.version = 2;
     let v2 = decoded.to_vec().unwrap();
-    assert_eq!(v2.len(), b.len() - 1, "version 2 has no version-3 section");
+    assert_eq!(
+        v2.len(),
+        b.len() - 2,
+        "version 2 has no version-3 or -4 section"
+    );
     let back = Blob::from_bytes(&v2).unwrap();
     assert_eq!((back.version, back.style), (2, None));
     // A version-2 blob cannot claim a style channel.
@@ -210,6 +215,98 @@ fn version_2_blobs_still_load_without_a_style_channel() {
     assert_eq!(
         styled.to_vec().unwrap_err(),
         Error::BadStyle("a blob before version 3 cannot hold a style channel")
+    );
+}
+
+#[test]
+fn version_3_blobs_still_load_without_root_motion() {
+    let b = blob();
+    let mut decoded = Blob::from_bytes(&b).unwrap();
+    decoded.version = 3;
+    let v3 = decoded.to_vec().unwrap();
+    assert_eq!(v3.len(), b.len() - 1, "version 3 has no version-4 section");
+    let back = Blob::from_bytes(&v3).unwrap();
+    assert_eq!((back.version, back.root), (3, None));
+    let root = stylegestures_weights::RootMotion {
+        joint: 0,
+        offset: 0,
+        velocity: 3,
+    };
+    let mut rooted = back.clone();
+    rooted.root = Some(root);
+    assert_eq!(
+        rooted.to_vec().unwrap_err(),
+        Error::BadRoot("a blob before version 4 cannot hold root motion")
+    );
+}
+
+/// Root motion must name the skeleton's features exactly: six after the joints' maps.
+#[test]
+fn root_motion_that_does_not_fit_the_pose_is_refused() {
+    use stylegestures_weights::RootMotion;
+    let b = blob();
+    let decoded = Blob::from_bytes(&b).unwrap();
+    let mut no_skeleton = decoded.clone();
+    no_skeleton.skeleton = None;
+    no_skeleton.root = Some(RootMotion {
+        joint: 0,
+        offset: 0,
+        velocity: 3,
+    });
+    assert_eq!(
+        no_skeleton.to_vec().unwrap_err(),
+        Error::BadRoot("root motion needs a skeleton")
+    );
+    // A skeleton whose joints take all D features leaves no room for the six.
+    let d = decoded.dims.pose_dim as usize;
+    let names: Vec<String> = (0..d / 3).map(|i| format!("J{i}")).collect();
+    let joints = names.join("\n");
+    let frame = stylegestures_weights::OwnedTensor::vector(&[0.0; 6]).unwrap();
+    let mut skel = decoded.clone();
+    skel.skeleton = Some(stylegestures_weights::Skeleton {
+        hierarchy: "HIERARCHY",
+        frame_time: 0.05,
+        constant_frame: frame.view(),
+        pose_joints: &joints,
+    });
+    skel.root = Some(RootMotion {
+        joint: 0,
+        offset: d as u16,
+        velocity: d as u16 + 3,
+    });
+    assert_eq!(
+        skel.to_vec().unwrap_err(),
+        Error::BadRoot("with root motion, D must be 3 per pose joint plus 6")
+    );
+    // Two fewer joints: the six fit, but must be the features after the joints.
+    let fewer = names[..d / 3 - 2].join("\n");
+    let mut skel2 = skel.clone();
+    if let Some(sk) = skel2.skeleton.as_mut() {
+        sk.pose_joints = &fewer;
+    }
+    let j = d - 6;
+    for (offset, velocity, ok) in [
+        (j, j + 3, true),
+        (j + 3, j, true),
+        (j - 3, j, false),
+        (j, j, false),
+    ] {
+        skel2.root = Some(RootMotion {
+            joint: 0,
+            offset: offset as u16,
+            velocity: velocity as u16,
+        });
+        let r = skel2.to_vec();
+        assert_eq!(r.is_ok(), ok, "offset {offset}, velocity {velocity}: {r:?}");
+    }
+    skel2.root = Some(RootMotion {
+        joint: (d / 3 - 2) as u16,
+        offset: j as u16,
+        velocity: j as u16 + 3,
+    });
+    assert_eq!(
+        skel2.to_vec().unwrap_err(),
+        Error::BadRoot("the root joint must be one of pose_joints")
     );
 }
 

@@ -31,6 +31,9 @@ pub struct BlobMeta {
     pub default_temperature: f32,
     /// The gesture-style channel, the last control feature, if the model has one.
     pub style: Option<sw::StyleChannel>,
+    /// How a full-body pose carries the root's travel ([`sw::RootMotion`]); `None` for
+    /// hip-centric poses.
+    pub root: Option<sw::RootMotion>,
 }
 
 /// The BVH skeleton a blob carries (see [`sw::Skeleton`]).
@@ -73,6 +76,7 @@ impl BlobMeta {
             notes: String::new(),
             default_temperature: sw::SynthesisDefaults::default().temperature,
             style: None,
+            root: None,
         }
     }
 
@@ -301,6 +305,7 @@ pub fn build_blob(p: &FlowParams, meta: &BlobMeta, quant: Quant) -> Result<Vec<u
         },
         coupling: p.coupling,
         style: meta.style,
+        root: meta.root,
     };
     Ok(blob.to_vec()?)
 }

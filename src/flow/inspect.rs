@@ -53,6 +53,15 @@ pub fn describe(model: &Model<'_>) -> serde_json::Value {
                 .map_or("unknown (imported)", crate::motion::style::Style::name),
             "quantiles": st.quantiles.map(|q| q.to_vec()),
         })),
+        "body": match b.root {
+            None => json!({"kind": "upper (hip-centric, the root fixed)"}),
+            Some(r) => json!({
+                "kind": "full (the root travels: synth integrates its velocity)",
+                "root_joint": b.skeleton.as_ref().and_then(|sk| sk.pose_joints.split('\n').nth(r.joint as usize)),
+                "offset_features": r.offset,
+                "velocity_features": r.velocity,
+            }),
+        },
         "features": {
             "fps": f.fps,
             "sample_rate": f.sample_rate,
@@ -124,6 +133,17 @@ pub fn describe_text(model: &Model<'_>) -> String {
         }
     };
     out.push_str(&format!("{:<24} {style_text}\n", "style"));
+    let body = &v["body"];
+    let body_text = match body["root_joint"].as_str() {
+        Some(root) => format!(
+            "{}; root {root}: offset at pose features {}..+3, velocity (dx, dz, dyaw) at {}..+3",
+            body["kind"].as_str().unwrap_or("?"),
+            body["offset_features"],
+            body["velocity_features"]
+        ),
+        None => body["kind"].as_str().unwrap_or("?").to_string(),
+    };
+    out.push_str(&format!("{:<24} {body_text}\n", "body"));
     for (k, val) in v["features"].as_object().into_iter().flatten() {
         line(&mut out, &format!("features.{k}"), val);
     }

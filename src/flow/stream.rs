@@ -47,7 +47,7 @@ pub fn stream(
     if let Some(crate::flow::synthesis::StyleInput::Curve(_)) = style {
         anyhow::bail!("a stream takes a style value or quantile, not a curve");
     }
-    let writer = MotionWriter::new(model)?;
+    let mut writer = MotionWriter::new(model)?;
     let cols = writer.template.file_columns();
     let frame_time = 1.0 / model.blob().features.fps as f64;
     if format == StreamFormat::Bvh {

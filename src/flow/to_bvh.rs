@@ -3,8 +3,10 @@
 use crate::flow::synthesis::Poses;
 use crate::motion::bvh::Bvh;
 use crate::motion::pose::{features_to_bvh, PoseLayout};
+use crate::motion::root::RootIntegrator;
 use anyhow::{bail, Context, Result};
 use stylegestures_runtime::Model;
+use stylegestures_weights::RootMotion;
 
 /// BVH text of `poses`, at the model's frame rate, on the skeleton stored in the model.
 pub fn poses_to_bvh(model: &Model<'_>, poses: &Poses) -> Result<String> {
@@ -17,13 +19,21 @@ pub fn poses_to_motion(model: &Model<'_>, poses: &Poses) -> Result<Bvh> {
     MotionWriter::new(model)?.motion(&features)
 }
 
+/// A full-body model's root travel, integrated frame by frame into world position and heading.
+struct RootWriter {
+    coding: RootMotion,
+    integrator: RootIntegrator,
+}
+
 /// Turns pose features into motion on the model's skeleton, any number of frames at a time
-/// (each frame on its own, so a stream of single frames gives what one call on all does).
+/// (a stream of single frames gives what one call on all does). A full-body model's root
+/// travel is integrated across calls, starting at the origin facing +Z.
 pub struct MotionWriter {
     pub template: Bvh,
     layout: PoseLayout,
     constant: Vec<f64>,
     frame_time: f64,
+    root: Option<RootWriter>,
 }
 
 impl MotionWriter {
@@ -46,22 +56,65 @@ impl MotionWriter {
             .map(|i| sk.constant_frame.get(i).unwrap_or(0.0) as f64)
             .collect();
         let frame_time = 1.0 / model.blob().features.fps as f64;
+        let root = model.blob().root.map(|coding| RootWriter {
+            coding,
+            integrator: RootIntegrator::new(),
+        });
+        if let Some(r) = &root {
+            // Validation put the root among the pose joints; it must be the skeleton's root.
+            if layout.joints.get(r.coding.joint as usize) != Some(&0) {
+                bail!("the model's root motion names a pose joint that is not the skeleton's root");
+            }
+        }
         Ok(MotionWriter {
             template,
             layout,
             constant,
             frame_time,
+            root,
         })
     }
 
     /// Motion of `features` (frames x D, feature units).
-    pub fn motion(&self, features: &[f64]) -> Result<Bvh> {
-        features_to_bvh(
+    pub fn motion(&mut self, features: &[f64]) -> Result<Bvh> {
+        let Some(root) = &mut self.root else {
+            return features_to_bvh(
+                &self.template,
+                &self.layout,
+                &self.constant,
+                features,
+                self.frame_time,
+            );
+        };
+        // The joints' exponential maps first (the root's relative to its heading), then the
+        // root's world position and rotation from the six travel features.
+        let joints = self.layout.dim();
+        let d = joints + 6;
+        if !features.len().is_multiple_of(d) {
+            bail!(
+                "feature length {} is not a multiple of the feature dimension {d}",
+                features.len()
+            );
+        }
+        let joint_features: Vec<f64> = features
+            .chunks_exact(d)
+            .flat_map(|f| f[..joints].iter().copied())
+            .collect();
+        let mut motion = features_to_bvh(
             &self.template,
             &self.layout,
             &self.constant,
-            features,
+            &joint_features,
             self.frame_time,
-        )
+        )?;
+        let (o, v) = (root.coding.offset as usize, root.coding.velocity as usize);
+        for (f, frame) in features.chunks_exact(d).enumerate() {
+            let triple = |at: usize| [frame[at], frame[at + 1], frame[at + 2]];
+            let mut row = motion.frame(f).to_vec();
+            root.integrator
+                .apply(&motion, &mut row, triple(o), triple(v))?;
+            motion.frame_mut(f).copy_from_slice(&row);
+        }
+        Ok(motion)
     }
 }

@@ -9,6 +9,7 @@ pub mod plot;
 pub mod pose;
 pub mod render;
 pub mod resample;
+pub mod root;
 pub mod rotation;
 pub mod stats;
 pub mod style;

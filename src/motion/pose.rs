@@ -30,6 +30,32 @@ pub const GENEA_JOINTS: [&str; 15] = [
     "LeftHand",
 ];
 
+/// The reference's full-body joints (its `fullbody=True` selection); the root joins them,
+/// with its travel coded as in [`crate::motion::root`]. Skeletons without the `ToeBase`
+/// joints (as the demo speaker's) use the other 18.
+pub const FULL_BODY_JOINTS: [&str; 20] = [
+    "Spine",
+    "Spine1",
+    "Neck",
+    "Head",
+    "RightShoulder",
+    "RightArm",
+    "RightForeArm",
+    "RightHand",
+    "LeftShoulder",
+    "LeftArm",
+    "LeftForeArm",
+    "LeftHand",
+    "RightUpLeg",
+    "RightLeg",
+    "RightFoot",
+    "RightToeBase",
+    "LeftUpLeg",
+    "LeftLeg",
+    "LeftFoot",
+    "LeftToeBase",
+];
+
 /// Which joints of a skeleton make up the pose features, in feature order.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct PoseLayout {

@@ -138,6 +138,27 @@ impl RunData {
         serde_json::from_str(&text).with_context(|| format!("{}: malformed", p.display()))
     }
 
+    /// Where a full-body pose holds the root: its joint (the last pose joint, as the
+    /// reference order puts the root last) and the six travel features after the joints.
+    fn root_motion(&self) -> Result<Option<stylegestures_weights::RootMotion>> {
+        if self.dataset.body != stylegestures::motion::root::Body::Full {
+            return Ok(None);
+        }
+        let joints = self.pose_joints.len();
+        if joints == 0 || self.pose_names.len() != 3 * joints + 6 {
+            bail!(
+                "data.json: a full-body run needs 3 pose features per joint plus 6 root features, it has {} for {joints} joints",
+                self.pose_names.len()
+            );
+        }
+        let index = |v: usize| u16::try_from(v).context("data.json: too many pose features");
+        Ok(Some(stylegestures_weights::RootMotion {
+            joint: index(joints - 1)?,
+            offset: index(3 * joints)?,
+            velocity: index(3 * joints + 3)?,
+        }))
+    }
+
     /// Everything of a blob but the flow.
     pub fn blob_meta(&self, params: &FlowParams) -> Result<BlobMeta> {
         let mut meta = BlobMeta::stylegestures_default(
@@ -161,6 +182,7 @@ impl RunData {
                 pose_joints: self.pose_joints.clone(),
             });
         }
+        meta.root = self.root_motion()?;
         if let Some(style) = self.dataset.style {
             let quantiles = match &self.style_quantiles {
                 Some(q) => Some(
@@ -272,6 +294,7 @@ pub fn run_training(
         joint_map: cfg.joint_map.clone(),
         allow_missing_joints: cfg.allow_missing_joints,
         style: cfg.style,
+        body: cfg.body,
         ..DatasetConfig::default()
     };
     let ds = Dataset::load(data_dir, &ds_cfg)?;

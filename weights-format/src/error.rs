@@ -32,6 +32,8 @@ pub enum Error {
     BadSynthesisDefaults(&'static str),
     /// The style channel does not fit the control or its quantiles are not usable.
     BadStyle(&'static str),
+    /// The root motion section (version 4) does not fit the pose or the skeleton.
+    BadRoot(&'static str),
 }
 
 impl From<crate::size::SizeOverflow> for Error {
@@ -68,6 +70,7 @@ impl fmt::Display for Error {
             Error::BadSkeleton(what) => write!(f, "bad skeleton: {what}"),
             Error::BadSynthesisDefaults(what) => write!(f, "bad synthesis defaults: {what}"),
             Error::BadStyle(what) => write!(f, "bad style channel: {what}"),
+            Error::BadRoot(what) => write!(f, "bad root motion: {what}"),
         }
     }
 }

@@ -2,7 +2,7 @@
 //! new [`FORMAT_VERSION`]. A version adds sections after the last one, so that a reader of
 //! version N also reads every older version: version 1 ends with [`Blob::notes`]; version 2
 //! appends [`SynthesisDefaults`] and the [`CouplingScale`]; version 3 the optional
-//! [`StyleChannel`].
+//! [`StyleChannel`]; version 4 the optional [`RootMotion`].
 
 use crate::{crc32, Error, Result, Tensor};
 use serde::{Deserialize, Serialize};
@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 /// First four bytes of every blob.
 pub const MAGIC: [u8; 4] = *b"SGW\x01";
 /// The format version this build writes; it reads this one and every older one.
-pub const FORMAT_VERSION: u16 = 3;
+pub const FORMAT_VERSION: u16 = 4;
 /// The oldest format version this build reads.
 pub const OLDEST_FORMAT_VERSION: u16 = 1;
 /// Most flow steps a blob may hold (the GENEA entry has 16).
@@ -240,6 +240,25 @@ impl StyleChannel {
     }
 }
 
+/// How a full-body pose carries the root's travel over the floor (format version 4; older
+/// blobs read as `None`: hip-centric motion, the root fixed). As the reference's
+/// `pos_rot_deltas`: the root's floor-plane trajectory is smoothed, and its heading (the
+/// smoothed facing direction about +Y); the pose then holds the root's rotation relative to
+/// the heading (among the skeleton's pose joints, as an exponential map), the root's
+/// position relative to the trajectory in the heading frame, and the trajectory's
+/// per-frame motion. Synthesis integrates the motion back into world position and heading.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RootMotion {
+    /// Index of the root joint among the skeleton's `pose_joints`.
+    pub joint: u16,
+    /// First of three pose features: the root's (x, y, z) relative to its smoothed floor
+    /// trajectory, in the heading frame, skeleton units.
+    pub offset: u16,
+    /// First of three pose features: the trajectory's floor velocity in the heading frame
+    /// (x, z, skeleton units per frame) and the heading's change (radians per frame, about +Y).
+    pub velocity: u16,
+}
+
 /// The largest bound of [`CouplingScale::Exp`].
 pub const MAX_COUPLING_BOUND: f32 = 10.0;
 
@@ -278,6 +297,9 @@ pub struct Blob<'a> {
     /// Version 3's section: the style channel, if the control has one.
     #[serde(skip)]
     pub style: Option<StyleChannel>,
+    /// Version 4's section: the root's travel, for full-body poses.
+    #[serde(skip)]
+    pub root: Option<RootMotion>,
 }
 
 impl<'a> Blob<'a> {
@@ -321,6 +343,12 @@ impl<'a> Blob<'a> {
             blob.style = style;
             rest = after;
         }
+        if blob.version >= 4 {
+            let (root, after) =
+                postcard::take_from_bytes::<Option<RootMotion>>(rest).map_err(|_| Error::Decode)?;
+            blob.root = root;
+            rest = after;
+        }
         if !rest.is_empty() {
             return Err(Error::TrailingBytes);
         }
@@ -340,6 +368,10 @@ impl<'a> Blob<'a> {
         }
         if self.version >= 3 {
             let section = postcard::to_allocvec(&self.style).map_err(|_| Error::Encode)?;
+            out.extend_from_slice(&section);
+        }
+        if self.version >= 4 {
+            let section = postcard::to_allocvec(&self.root).map_err(|_| Error::Encode)?;
             out.extend_from_slice(&section);
         }
         let crc = crc32(&out);

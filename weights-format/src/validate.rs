@@ -2,7 +2,9 @@
 //! is checked against it, so the runtime can index without further checks.
 
 use crate::size::{add, mul};
-use crate::{Blob, CellType, Dims, Error, Features, Prior, Result, Tensor, MAX_LAYERS, MAX_STEPS};
+use crate::{
+    Blob, CellType, Dims, Error, Features, Prior, Result, RootMotion, Tensor, MAX_LAYERS, MAX_STEPS,
+};
 
 /// Sizes derived from the dimensions (all checked against overflow).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -175,6 +177,32 @@ fn validate_features(f: &Features<'_>, sizes: &ModelSizes) -> Result<()> {
     Ok(())
 }
 
+/// The root's joint is one of the pose joints, and its offset and velocity triples are the
+/// six features after the joints' exponential maps (either order), so every feature has one
+/// meaning.
+fn validate_root(root: &RootMotion, joint_features: Option<usize>, pose: usize) -> Result<()> {
+    let joints = joint_features.ok_or(Error::SizeOverflow)?;
+    if (root.joint as usize)
+        .checked_mul(3)
+        .is_none_or(|j| j >= joints)
+    {
+        return Err(Error::BadRoot("the root joint must be one of pose_joints"));
+    }
+    if joints.checked_add(6) != Some(pose) {
+        return Err(Error::BadRoot(
+            "with root motion, D must be 3 per pose joint plus 6",
+        ));
+    }
+    let (o, v) = (root.offset as usize, root.velocity as usize);
+    let both = [o, v];
+    if !(both.contains(&joints) && both.contains(&(joints + 3))) {
+        return Err(Error::BadRoot(
+            "the root offset and velocity must be the 6 features after the joints",
+        ));
+    }
+    Ok(())
+}
+
 impl Blob<'_> {
     /// Checks every dimension, shape and byte length; returns the derived sizes.
     pub fn validate(&self) -> Result<ModelSizes> {
@@ -287,6 +315,16 @@ impl Blob<'_> {
                 }
             }
         }
+        if self.root.is_some() {
+            if self.version < 4 {
+                return Err(Error::BadRoot(
+                    "a blob before version 4 cannot hold root motion",
+                ));
+            }
+            if self.skeleton.is_none() {
+                return Err(Error::BadRoot("root motion needs a skeleton"));
+            }
+        }
         if let Some(sk) = &self.skeleton {
             if sk.hierarchy.is_empty() {
                 return Err(Error::BadSkeleton("empty hierarchy"));
@@ -302,8 +340,13 @@ impl Blob<'_> {
                 &sk.constant_frame,
                 "the skeleton's constant frame holds NaN or infinity",
             )?;
-            if count_names(sk.pose_joints).checked_mul(3) != Some(s.pose) {
-                return Err(Error::BadSkeleton("pose_joints must name D / 3 joints"));
+            let joint_features = count_names(sk.pose_joints).checked_mul(3);
+            match &self.root {
+                None if joint_features != Some(s.pose) => {
+                    return Err(Error::BadSkeleton("pose_joints must name D / 3 joints"));
+                }
+                None => {}
+                Some(root) => validate_root(root, joint_features, s.pose)?,
             }
         }
         Ok(s)

@@ -23,6 +23,12 @@ pub struct DatasetConfig {
     /// computed from each file's motion (see `stylegestures::motion::style`).
     #[serde(default)]
     pub style: Option<stylegestures::motion::style::Style>,
+    /// Upper body (hip-centric, the GENEA entry) or full body: the reference's full-body
+    /// joints ([`stylegestures::motion::pose::FULL_BODY_JOINTS`], which replace `joints`)
+    /// plus the root, whose travel becomes six features after the joints
+    /// ([`stylegestures::motion::root`]).
+    #[serde(default)]
+    pub body: stylegestures::motion::root::Body,
     /// Frame rate of both streams (20). BVHs at other rates are brought to it: every k-th
     /// frame for an integer ratio, else resampled (`stylegestures::motion::resample`).
     pub fps: u32,
@@ -63,6 +69,7 @@ impl Default for DatasetConfig {
             allow_missing_joints: false,
             joint_map: Default::default(),
             style: None,
+            body: Default::default(),
             fps: 20,
             sample_rate: 16000,
             pad: PadMode::Reflect,

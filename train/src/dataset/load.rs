@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use stylegestures::audio::{log_mel, read_wav};
 use stylegestures::motion::bvh::Bvh;
 use stylegestures::motion::pose::{self, PoseLayout};
+use stylegestures::motion::root::{self, Body};
 use stylegestures_runtime::frontend::MelConfig;
 
 /// Files of `dir` whose extension is `ext` (case-insensitive), by stem. Entries whose names
@@ -73,6 +74,123 @@ fn heldout_names(dir: &Path, cfg: &DatasetConfig, names: &[String]) -> Result<BT
     Ok(out)
 }
 
+/// The joints to look up: the configured ones (upper body), or the reference's full-body
+/// joints plus the root, without the `ToeBase` joints where the skeleton has none.
+fn joint_names(bvh: &Bvh, cfg: &DatasetConfig) -> Vec<String> {
+    match cfg.body {
+        Body::Upper => cfg.joints.clone(),
+        Body::Full => {
+            let mut names: Vec<String> = pose::FULL_BODY_JOINTS
+                .iter()
+                .filter(|n| !n.ends_with("ToeBase") || bvh.joint_index(n).is_some())
+                .map(|n| n.to_string())
+                .collect();
+            if let Some(root) = bvh.joints.first() {
+                names.push(root.name.clone());
+            }
+            names
+        }
+    }
+}
+
+/// The pose feature names: the joints' exponential maps, then for full body the root's six
+/// travel features (the root is the layout's last joint: reverse hierarchy order).
+fn pose_names(layout: &PoseLayout, body: Body) -> Vec<String> {
+    let mut names = layout.feature_names();
+    if let (Body::Full, Some(root)) = (body, layout.names.last()) {
+        names.extend(root::root_feature_names(root));
+    }
+    names
+}
+
+/// One file's motion as pose features (and its mirrored copy's).
+struct Prepared {
+    pose: Vec<f32>,
+    mirrored: Option<Vec<f32>>,
+    /// The motion as the pose codes it, for the skeleton's constant channels.
+    motion: Bvh,
+    /// Hip-centric motion for the style feature where `motion` is not (full body).
+    style_motion: Option<Bvh>,
+    mirrored_style_motion: Option<Bvh>,
+}
+
+fn to_f32(v: Vec<f64>) -> Vec<f32> {
+    v.into_iter().map(|x| x as f32).collect()
+}
+
+/// Hip-centric (root position and rotation zero), then mirrored: the reference's upper-body
+/// pipeline.
+fn upper_body(mut motion: Bvh, layout: &PoseLayout, mirror: bool) -> Result<Prepared> {
+    pose::hip_centric(&mut motion);
+    let feats = to_f32(pose::bvh_to_features(&motion, layout)?);
+    let mirrored_motion = if mirror {
+        Some(pose::mirror(&motion)?)
+    } else {
+        None
+    };
+    let mirrored = match &mirrored_motion {
+        Some(m) => Some(to_f32(pose::bvh_to_features(m, layout)?)),
+        None => None,
+    };
+    Ok(Prepared {
+        pose: feats,
+        mirrored,
+        motion,
+        style_motion: None,
+        mirrored_style_motion: mirrored_motion,
+    })
+}
+
+/// Mirrored, then the root's travel split off (the reference's full-body pipeline): each
+/// frame's features are the joints' exponential maps (the root's relative to its heading),
+/// then the root's offset and velocity ([`root::RootTrack`]).
+fn full_body(motion: Bvh, layout: &PoseLayout, mirror: bool) -> Result<Prepared> {
+    let hip_centric = |m: &Bvh| {
+        let mut c = m.clone();
+        pose::hip_centric(&mut c);
+        c
+    };
+    let code = |mut m: Bvh| -> Result<(Vec<f32>, Bvh)> {
+        let track = root::split_root(&mut m, root::POSITION_SMOOTHING, root::ROTATION_SMOOTHING)?;
+        let joints = pose::bvh_to_features(&m, layout)?;
+        let d = layout.dim();
+        let mut out = Vec::with_capacity(m.frames() * (d + 6));
+        for ((frame, offset), velocity) in joints
+            .chunks_exact(d)
+            .zip(&track.offset)
+            .zip(&track.velocity)
+        {
+            out.extend(
+                frame
+                    .iter()
+                    .chain(offset)
+                    .chain(velocity)
+                    .map(|&v| v as f32),
+            );
+        }
+        Ok((out, m))
+    };
+    let style_motion = Some(hip_centric(&motion));
+    let mirrored_raw = if mirror {
+        Some(pose::mirror(&motion)?)
+    } else {
+        None
+    };
+    let mirrored_style_motion = mirrored_raw.as_ref().map(hip_centric);
+    let (feats, motion) = code(motion)?;
+    let mirrored = match mirrored_raw {
+        Some(m) => Some(code(m)?.0),
+        None => None,
+    };
+    Ok(Prepared {
+        pose: feats,
+        mirrored,
+        motion,
+        style_motion,
+        mirrored_style_motion,
+    })
+}
+
 /// One file pair, prepared but not standardised.
 struct Loaded {
     motion: Bvh,
@@ -92,7 +210,6 @@ fn load_pair(
     mel: &MelConfig,
     mirror: bool,
 ) -> Result<Loaded> {
-    let names: Vec<&str> = cfg.joints.iter().map(String::as_str).collect();
     let mut bvh = Bvh::from_file(bvh_path)?;
     let ctx = || format!("BVH file {}", bvh_path.display());
     bvh.rename_joints(
@@ -101,6 +218,8 @@ fn load_pair(
             .map(|(from, to)| (from.as_str(), to.as_str())),
     )
     .map_err(|e| anyhow!("BVH file {}: {e}", bvh_path.display()))?;
+    let names = joint_names(&bvh, cfg);
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
     let layout = if cfg.allow_missing_joints {
         PoseLayout::reference_order_present(&bvh, &names)
     } else {
@@ -116,29 +235,29 @@ fn load_pair(
     }
     // Every k-th frame where the rate is a multiple of the model's (the reference's way),
     // otherwise interpolated (30 fps GENEA 2022/2023 and ZEGGS data, 120 fps BEAT).
-    let mut motion =
+    let motion =
         stylegestures::motion::resample::resample(&bvh, cfg.fps as f64).with_context(ctx)?;
     drop(bvh);
-    pose::hip_centric(&mut motion);
-    let to_f32 = |v: Vec<f64>| v.into_iter().map(|x| x as f32).collect::<Vec<f32>>();
-    let feats = to_f32(pose::bvh_to_features(&motion, &layout).with_context(ctx)?);
-    let mirrored_motion = if mirror {
-        Some(pose::mirror(&motion).with_context(ctx)?)
-    } else {
-        None
-    };
-    let mirrored = match &mirrored_motion {
-        Some(m) => Some(to_f32(pose::bvh_to_features(m, &layout).with_context(ctx)?)),
-        None => None,
-    };
+    let prepared = match cfg.body {
+        Body::Upper => upper_body(motion, &layout, mirror),
+        Body::Full => full_body(motion, &layout, mirror),
+    }
+    .with_context(ctx)?;
+    let Prepared {
+        pose: feats,
+        mirrored,
+        motion,
+        style_motion,
+        mirrored_style_motion,
+    } = prepared;
     let style_of = |m: &Bvh| -> Result<Option<Vec<f64>>> {
         cfg.style
             .map(|s| stylegestures::motion::style::style_feature(m, s))
             .transpose()
             .with_context(ctx)
     };
-    let style = style_of(&motion)?;
-    let mirrored_style = match &mirrored_motion {
+    let style = style_of(style_motion.as_ref().unwrap_or(&motion))?;
+    let mirrored_style = match &mirrored_style_motion {
         Some(m) => style_of(m)?,
         None => None,
     };
@@ -149,7 +268,7 @@ fn load_pair(
             wav_path.display()
         )
     })?;
-    let (d, bands) = (layout.dim(), mel.n_mels);
+    let (d, bands) = (pose_names(&layout, cfg.body).len(), mel.n_mels);
     let frames = motion.frames().min(control.len() / bands.max(1));
     let cut = |mut v: Vec<f32>, dim: usize| {
         v.truncate(frames * dim);
@@ -317,7 +436,7 @@ impl Dataset {
         });
         let mut ds = Dataset::from_sequences(
             cfg.clone(),
-            layout.feature_names(),
+            pose_names(&layout, cfg.body),
             mel.n_mels + usize::from(cfg.style.is_some()),
             train,
             valid,

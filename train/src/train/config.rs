@@ -70,6 +70,10 @@ pub struct TrainConfig {
     /// Train on those of the model's 15 joints the skeleton has (after `joint_map`) instead
     /// of requiring all of them.
     pub allow_missing_joints: bool,
+    /// `"upper"` (default: the 15 upper-body joints, hip-centric, as the GENEA entry) or
+    /// `"full"`: the reference's full-body joints (legs included) and the root's travel over
+    /// the floor, so the model can shift its weight and step (`synth` integrates the travel).
+    pub body: stylegestures::motion::root::Body,
     /// A gesture-style control: `"height"`, `"velocity"` or `"radius"` (StyleGestures' MG-H,
     /// MG-V, MG-R), appended to the speech features; `synth --style` then steers it.
     pub style: Option<stylegestures::motion::style::Style>,
@@ -157,6 +161,7 @@ impl Default for TrainConfig {
             control_gain: 1.0,
             joint_map: Default::default(),
             allow_missing_joints: false,
+            body: Default::default(),
             style: None,
             coupling_bound: 0.0,
             pose_noise: 0.0,
