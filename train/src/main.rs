@@ -56,6 +56,10 @@ enum Command {
         /// numbers depend on it, so resume a run with the count it started with.
         #[arg(long)]
         batch_chunks: Option<usize>,
+        /// Override the config's body: upper (the 15 upper-body joints, hip-centric) or full
+        /// (legs and the root's travel over the floor; needs a root with position channels).
+        #[arg(long, value_enum)]
+        body: Option<stylegestures::motion::root::Body>,
     },
     /// Held-out NLL (bits per frame) of a run's latest checkpoint on its data set's held-out
     /// files, prepared as in training; prints JSON.
@@ -111,6 +115,12 @@ enum Command {
         /// "velocity"` or `"radius"`); the ready pose varies hand height either way.
         #[arg(long)]
         style_variation: bool,
+        /// What moves: the upper body only (the default, as in the bundled data) or the full
+        /// body, which adds weight shifts, occasional small steps and planted feet. The steps
+        /// are listed in manifest.json; the audio, gestures, arms, spine and head are the same
+        /// either way.
+        #[arg(long, value_enum, default_value_t = stylegestures::motion::root::Body::Upper)]
+        body: stylegestures::motion::root::Body,
     },
     /// Likelihood (bits per frame, per sequence) of poses X (B x D x T .npy) given COND
     /// (B x cond x T), from a training run folder / checkpoint file or a weight blob.
@@ -157,6 +167,7 @@ fn run(cli: Cli) -> Result<()> {
             device,
             threads,
             batch_chunks,
+            body,
         } => {
             let mut cfg = match &config {
                 Some(p) => train::TrainConfig::from_file(p)?,
@@ -170,6 +181,9 @@ fn run(cli: Cli) -> Result<()> {
             }
             if let Some(n) = batch_chunks {
                 cfg.batch_chunks = n;
+            }
+            if let Some(b) = body {
+                cfg.body = b;
             }
             cfg.validate()?;
             let opts = training::TrainOptions {
@@ -214,6 +228,7 @@ fn run(cli: Cli) -> Result<()> {
             procedural,
             pose_noise_deg,
             style_variation,
+            body,
         } => {
             let opts = demo::DemoOptions {
                 files,
@@ -223,6 +238,7 @@ fn run(cli: Cli) -> Result<()> {
                 force_procedural: procedural,
                 pose_noise_deg,
                 style_variation,
+                full_body: body == stylegestures::motion::root::Body::Full,
             };
             let r = demo::make_demo_data(&dir, &opts)?;
             eprintln!(

@@ -26,6 +26,7 @@ fn opts(seed: u64, force_procedural: bool) -> DemoOptions {
         // own test.
         pose_noise_deg: 0.0,
         style_variation: false,
+        full_body: false,
     }
 }
 

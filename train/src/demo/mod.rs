@@ -16,16 +16,23 @@
 //!    stroke shape and ready pose, beat strokes at onsets with loudness-dependent amplitude,
 //!    idle sway and hands at rest in pauses, and white capture noise on every rotation
 //!    channel ([`DemoOptions::pose_noise_deg`]);
+//!    with the full body ([`DemoOptions::full_body`], `--body full`), before the capture noise,
+//!    [`lower_body`] rewrites the hips and legs: slow sideways weight shifts of the hips over
+//!    the feet, a small step (10-30 cm, a turn of up to 20 deg, 0.8-1.2 s, one foot then the
+//!    other) every 6-15 s, preferably at a phrase start or in a pause, and feet planted on the
+//!    floor in between, by two-bone leg IK; nothing above the hips changes;
 //! 4. writes `audio/NAME.wav` (16-bit mono), `bvh/NAME.bvh` (60 fps), and for the set
 //!    `heldout.txt`, `manifest.json` (the ground truth: phrases, voices, hands, shapes,
-//!    strokes) and `README.md`.
+//!    strokes, and with the full body the weight shift and the steps) and `README.md`.
 //!
 //! Everything random comes from [`Pcg32`] seeded from the seed and the file index (separate
-//! streams for the phrase plan, the audio noise, the gestures and the capture noise), so a seed gives the same files bit
-//! for bit, given the same espeak-ng version.
+//! streams for the phrase plan, the audio noise, the gestures, the capture noise and the lower
+//! body), so a seed gives the same files bit for bit, given the same espeak-ng version, and the
+//! upper-body data (the default) are those of versions without the lower body.
 
 pub mod analysis;
 pub mod gesture;
+pub mod lower_body;
 pub mod mix;
 pub mod procedural;
 pub mod speech;
@@ -71,6 +78,10 @@ pub struct DemoOptions {
     /// models of hand velocity and radius; off by default, so the bundled data stay as they
     /// were). See [`gesture`].
     pub style_variation: bool,
+    /// Also animate the lower body: weight shifts, occasional small steps and planted feet
+    /// (two-bone leg IK; see [`lower_body`]), drawn from a random stream of their own. Off by
+    /// default: the upper-body data are then bit for bit those of earlier versions.
+    pub full_body: bool,
 }
 
 impl Default for DemoOptions {
@@ -83,6 +94,7 @@ impl Default for DemoOptions {
             force_procedural: false,
             pose_noise_deg: DEFAULT_POSE_NOISE_DEG,
             style_variation: false,
+            full_body: false,
         }
     }
 }
@@ -156,6 +168,54 @@ struct PhraseJson {
     strokes: Vec<StrokeJson>,
 }
 
+/// One step of the lower body (full body only). Displacements are in the world frame (X the
+/// speaker's initial left, Z initially forward).
+#[derive(Serialize)]
+struct StepJson {
+    start_s: f64,
+    end_s: f64,
+    /// The foot that moves first ("right" or "left").
+    lead_foot: &'static str,
+    dx_cm: f64,
+    dz_cm: f64,
+    turn_deg: f64,
+    lift_cm: f64,
+}
+
+/// The lower-body ground truth of a file (full body only).
+#[derive(Serialize)]
+struct LowerBodyJson {
+    hip_drop_cm: f64,
+    weight_shift_peak_cm: f64,
+    weight_shift_periods_s: [f64; 2],
+    bob_cm: f64,
+    steps: Vec<StepJson>,
+}
+
+impl LowerBodyJson {
+    fn new(lb: &lower_body::LowerBody) -> Self {
+        LowerBodyJson {
+            hip_drop_cm: r4(lb.hip_drop_cm),
+            weight_shift_peak_cm: r4(lb.shift.peak_cm),
+            weight_shift_periods_s: lb.shift.periods_s.map(r4),
+            bob_cm: r4(lb.shift.bob_cm),
+            steps: lb
+                .steps
+                .iter()
+                .map(|s| StepJson {
+                    start_s: r4(s.start_s),
+                    end_s: r4(s.end_s()),
+                    lead_foot: lower_body::SIDE_NAMES.get(s.lead).copied().unwrap_or("?"),
+                    dx_cm: r4(s.dx_cm()),
+                    dz_cm: r4(s.dz_cm()),
+                    turn_deg: r4(s.turn_deg()),
+                    lift_cm: r4(s.lift_cm),
+                })
+                .collect(),
+        }
+    }
+}
+
 #[derive(Serialize)]
 struct NoiseJson {
     level_dbfs: f64,
@@ -176,6 +236,9 @@ struct FileJson {
     frames: usize,
     noise_floor: NoiseJson,
     phrases: Vec<PhraseJson>,
+    /// Only with the full body (so the upper-body manifest is as it was).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lower_body: Option<LowerBodyJson>,
 }
 
 #[derive(Serialize)]
@@ -192,6 +255,9 @@ struct ManifestJson {
     heldout: Vec<String>,
     pause_range_s: [f64; 2],
     arm_pose_parameters: [&'static str; 6],
+    /// "full" with the lower body; absent for the upper body (as before).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    body: Option<&'static str>,
     entries: Vec<FileJson>,
 }
 
@@ -259,7 +325,6 @@ fn make_file(ctx: &Ctx, i: usize) -> FileResult {
     let total_n = (seconds * sr as f64).round() as usize;
     let mut plan = Pcg32::new(stream_seed(opts.seed, i, 0));
     let mut noise_rng = Pcg32::new(stream_seed(opts.seed, i, 1));
-    let mut gesture_rng = Pcg32::new(stream_seed(opts.seed, i, 2));
 
     // 1. Phrases and pauses.
     let mut placed: Vec<(Placed, Vec<f32>)> = Vec::new();
@@ -310,17 +375,11 @@ fn make_file(ctx: &Ctx, i: usize) -> FileResult {
         strength: &strength,
         noise_db,
     };
-    let (mut bvh, gestures) = gesture::generate(
-        &ctx.skel,
-        &times,
-        &track,
-        FPS,
-        frames,
-        opts.style_variation,
-        &mut gesture_rng,
-    )?;
-    let mut capture_rng = Pcg32::new(stream_seed(opts.seed, i, 3));
-    gesture::add_measurement_noise(&mut bvh, opts.pose_noise_deg, &mut capture_rng);
+    let Motion {
+        bvh,
+        gestures,
+        lower,
+    } = make_motion(&ctx.skel, &times, &track, frames, opts, i)?;
 
     // 4. Files.
     let wav_path = ctx.audio_dir.join(format!("{name}.wav"));
@@ -382,8 +441,53 @@ fn make_file(ctx: &Ctx, i: usize) -> FileResult {
             wander_db: r4(noise.wander_db),
         },
         phrases,
+        lower_body: lower.as_ref().map(LowerBodyJson::new),
     };
     Ok((entry, duration))
+}
+
+/// The motion of one file and its ground truth.
+struct Motion {
+    bvh: Bvh,
+    gestures: Vec<PhraseGesture>,
+    /// With the full body only.
+    lower: Option<lower_body::LowerBody>,
+}
+
+/// The motion of file `i`: the gestures (random stream 2), with the full body the lower body
+/// (stream 4, a stream of its own so the upper-body data are unchanged), then the capture
+/// noise (stream 3; the lower body comes first so the noise is on the legs too).
+fn make_motion(
+    skel: &Bvh,
+    times: &[(f64, f64)],
+    track: &AudioTrack,
+    frames: usize,
+    opts: &DemoOptions,
+    i: usize,
+) -> Result<Motion> {
+    let mut gesture_rng = Pcg32::new(stream_seed(opts.seed, i, 2));
+    let (mut bvh, gestures) = gesture::generate(
+        skel,
+        times,
+        track,
+        FPS,
+        frames,
+        opts.style_variation,
+        &mut gesture_rng,
+    )?;
+    let lower = if opts.full_body {
+        let mut lower_rng = Pcg32::new(stream_seed(opts.seed, i, 4));
+        Some(lower_body::generate(&mut bvh, times, FPS, &mut lower_rng)?)
+    } else {
+        None
+    };
+    let mut capture_rng = Pcg32::new(stream_seed(opts.seed, i, 3));
+    gesture::add_measurement_noise(&mut bvh, opts.pose_noise_deg, &mut capture_rng);
+    Ok(Motion {
+        bvh,
+        gestures,
+        lower,
+    })
 }
 
 /// Writes the demo data set into `dir` (see the module docs). Shows a progress bar.
@@ -560,6 +664,7 @@ fn make_in(
             "wrist_flexion",
             "wrist_deviation",
         ],
+        body: opts.full_body.then_some("full"),
         entries,
     };
     let json = serde_json::to_string_pretty(&manifest)?;
@@ -581,6 +686,21 @@ fn make_in(
         espeak_version,
     })
 }
+
+/// The README's section on the lower body (`--body full`).
+const LOWER_BODY_README: &str = "8. Lower body (`--body full`; after the gestures, before the capture noise; its own random\n   \
+stream, the upper body is the same as without it). The speaker starts at the origin facing +Z.\n   \
+The hips stand 1.5-2.5 cm below the neutral 95 cm (knees slightly bent) and shift sideways over\n   \
+the feet by the mean of two sines (periods 3-10 s, peak 2-5 cm), dipping 0.2-0.5 cm at the\n   \
+full shift; the hips' yaw sway is kept, their sideways sway replaced. Every 6-15 s (the first\n   \
+2-9 s in), moved by up to 2.5 s to just before a phrase or just after one, a step of 0.8-1.2 s\n   \
+moves the body 10-30 cm (50% sideways, 35% forward or back, 15% any way) and turns it by up to\n   \
++-20 deg: the leading foot swings in the first 45% (lifting 4-6 cm), the other in the last 45%,\n   \
+the body eases along (half cosine). Beyond 40 cm from the origin steps head back, and the\n   \
+heading stays within +-30 deg. Between swings a foot is planted (flat, toe on the floor); the\n   \
+legs are solved by two-bone IK each frame (the hips come down further where a foot would\n   \
+otherwise be out of reach), so planted feet do not slide apart from the capture noise.\n\
+\n";
 
 fn readme_text(
     opts: &DemoOptions,
@@ -625,11 +745,11 @@ evaluation, not a substitute for motion capture.\n\
 \n\
 - `audio/NAME.wav`: the speech with its noise floor.\n\
 - `bvh/NAME.bvh`: the motion, on the GENEA-style upper-body skeleton (all 15 upper-body joints,\n\
-  plus hips and legs at rest), 60 fps, one frame per 1/60 s of audio.\n\
+  plus hips and legs {legs}), 60 fps, one frame per 1/60 s of audio.\n\
 - `heldout.txt`: the files held out for evaluation (the last 12.5%, at least one).\n\
 - `manifest.json`: the ground truth per file: phrase start/end times, text, voice, rate, pitch,\n\
   level, the hand(s), stroke shape, ready pose and the strokes (onset time, amplitude, loudness);\n\
-  the noise floor's parameters.\n\
+  the noise floor's parameters{lower_manifest}.\n\
 \n\
 ## Audio\n\
 \n\
@@ -673,7 +793,7 @@ Offsets from the skeleton's neutral pose (arms down):\n\
 7. Capture noise: white Gaussian noise of {noise} deg (standard deviation) on every rotation\n\
    channel of every frame, as a motion-capture solve has (the idle channels would otherwise be\n\
    exact sines, predictable to any precision).\n\
-\n\
+{lower}\
 Same seed, same files, bit for bit (given the same espeak-ng version).\n",
         seed = opts.seed,
         files = opts.files,
@@ -683,6 +803,18 @@ Same seed, same files, bit for bit (given the same espeak-ng version).\n",
         held = heldout.join(", "),
         nsent = speech::SENTENCES.len(),
         noise = opts.pose_noise_deg,
+        legs = if opts.full_body {
+            "moving (see Lower body)"
+        } else {
+            "at rest"
+        },
+        lower_manifest = if opts.full_body {
+            "; the lower body (`lower_body`: hip drop, weight shift, and the steps: start and end\n  \
+             time, leading foot, displacement in cm in the world X/Z plane, turn, foot lift)"
+        } else {
+            ""
+        },
+        lower = if opts.full_body { LOWER_BODY_README } else { "\n" },
         style = if opts.style_variation {
             "5b. Style variation (`--style-variation`): each phrase also draws a gesture speed\n   \
              (log-uniform 0.5-2; stroke rise times and the minimum time between strokes are\n   \
@@ -694,4 +826,123 @@ Same seed, same files, bit for bit (given the same espeak-ng version).\n",
             ""
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fake audio track and phrases of `frames` frames: loudness bursts in the phrases (so
+    /// strokes happen), quiet between.
+    fn track_data(frames: usize) -> (Vec<(f64, f64)>, Vec<f64>, Vec<f64>) {
+        let phrases = vec![(0.7, 3.9), (4.6, 8.8), (10.2, 13.5), (15.0, 19.0)];
+        let loud: Vec<f64> = (0..frames)
+            .map(|f| {
+                let t = f as f64 / FPS;
+                let speaking = phrases.iter().any(|&(s, e)| t >= s && t < e);
+                if speaking {
+                    -30.0 + 8.0 * (2.0 * std::f64::consts::PI * 4.0 * t).sin()
+                } else {
+                    -60.0
+                }
+            })
+            .collect();
+        let strength = analysis::onset_strength(&loud);
+        (phrases, loud, strength)
+    }
+
+    fn motion(opts: &DemoOptions, i: usize) -> Motion {
+        let skel = Bvh::parse(stylegestures::import::to_blob::GENEA_SKELETON_BVH).expect("skel");
+        let frames = 20 * FPS as usize;
+        let (phrases, loud, strength) = track_data(frames);
+        let track = AudioTrack {
+            loud_db: &loud,
+            strength: &strength,
+            noise_db: -60.0,
+        };
+        make_motion(&skel, &phrases, &track, frames, opts, i).expect("motion")
+    }
+
+    #[test]
+    fn upper_body_motion_is_the_old_pipeline_bit_for_bit() {
+        // Without the full body, the motion is exactly what make_file made before the lower
+        // body existed: the gestures from stream 2, then the capture noise from stream 3.
+        let opts = DemoOptions {
+            seed: 5,
+            ..DemoOptions::default()
+        };
+        assert!(!opts.full_body, "upper body is the default");
+        let m = motion(&opts, 1);
+        assert!(m.lower.is_none());
+        let skel = Bvh::parse(stylegestures::import::to_blob::GENEA_SKELETON_BVH).expect("skel");
+        let frames = 20 * FPS as usize;
+        let (phrases, loud, strength) = track_data(frames);
+        let track = AudioTrack {
+            loud_db: &loud,
+            strength: &strength,
+            noise_db: -60.0,
+        };
+        let mut g = Pcg32::new(stream_seed(5, 1, 2));
+        let (mut old, gestures) =
+            gesture::generate(&skel, &phrases, &track, FPS, frames, false, &mut g).expect("gen");
+        let mut c = Pcg32::new(stream_seed(5, 1, 3));
+        gesture::add_measurement_noise(&mut old, opts.pose_noise_deg, &mut c);
+        assert_eq!(m.bvh.to_bvh_string(), old.to_bvh_string());
+        assert_eq!(m.gestures, gestures);
+    }
+
+    #[test]
+    fn full_body_changes_only_the_hips_and_legs() {
+        let upper = DemoOptions {
+            seed: 5,
+            ..DemoOptions::default()
+        };
+        let full = DemoOptions {
+            full_body: true,
+            ..upper.clone()
+        };
+        let (a, b) = (motion(&upper, 0), motion(&full, 0));
+        assert_eq!(a.gestures, b.gestures);
+        let lower = b.lower.as_ref().expect("lower body plan");
+        assert!(!lower.steps.is_empty(), "a step in 20 s");
+        let moved = [
+            "Hips",
+            "RightUpLeg",
+            "RightLeg",
+            "RightFoot",
+            "LeftUpLeg",
+            "LeftLeg",
+            "LeftFoot",
+        ];
+        for joint in &a.bvh.joints {
+            let cols = joint.channel_start..joint.channel_start + joint.channels.len();
+            let same = (0..a.bvh.frames())
+                .all(|f| cols.clone().all(|c| a.bvh.frame(f)[c] == b.bvh.frame(f)[c]));
+            let lower_joint = moved.contains(&joint.name.as_str());
+            // The capture noise has the same draws either way, so the upper body is identical.
+            assert_eq!(same, !lower_joint, "{}", joint.name);
+        }
+        // The manifest's lower-body entry lists the steps.
+        let json = serde_json::to_value(LowerBodyJson::new(lower)).expect("json");
+        assert_eq!(
+            json["steps"].as_array().map(|s| s.len()),
+            Some(lower.steps.len())
+        );
+    }
+
+    #[test]
+    fn upper_body_readme_is_unchanged_and_full_body_readme_says_how() {
+        let upper = DemoOptions::default();
+        let full = DemoOptions {
+            full_body: true,
+            ..DemoOptions::default()
+        };
+        let a = readme_text(&upper, false, None, 1.0, &[], 2);
+        let b = readme_text(&full, false, None, 1.0, &[], 2);
+        assert!(a.contains("plus hips and legs at rest), 60 fps"));
+        assert!(a.contains("precision).\n\nSame seed"));
+        assert!(!a.contains("Lower body"));
+        assert!(b.contains("8. Lower body (`--body full`"));
+        assert!(b.contains("`lower_body`"));
+    }
 }

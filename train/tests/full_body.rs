@@ -1,0 +1,151 @@
+//! Full body end to end: `make-demo-data --body full` data (weight shifts, steps, planted
+//! feet), a small model trained on them with `body = "full"`, exported, and `synth`'s root
+//! path and feet checked against the data's own.
+//!
+//! What must hold (issue "the paper's controls", full body): the synthesised root path is
+//! continuous (no per-frame step beyond the data's largest) and the feet stay near the floor
+//! (within the data's foot-height range). The bounds come from the data, at the model's
+//! 20 fps; the tolerance on the feet is the data's own spread of foot heights again (see
+//! `FOOT_SLACK_OF_RANGE`).
+
+use std::path::Path;
+use stylegestures::flow::export::Quant;
+use stylegestures::motion::bvh::Bvh;
+use stylegestures::motion::root::Body;
+use stylegestures::motion::stats::joint_positions;
+use stylegestures_train::demo::{make_demo_data, DemoOptions};
+use stylegestures_train::train::TrainConfig;
+use stylegestures_train::training::{export_run, run_training, TrainOptions};
+
+/// A sample's foot may leave the data's foot-height range by this fraction of the range
+/// (a model's feet are a few tenths of a cm noisier than IK-planted ones; the range is the
+/// physical scale: heel on the floor to a foot lifted in a step).
+const FOOT_SLACK_OF_RANGE: f64 = 0.25;
+
+/// Per-frame horizontal root steps and ankle heights of `bvh` at 20 fps.
+struct Trace {
+    max_root_step: f64,
+    foot_min: f64,
+    foot_max: f64,
+    root_travel: f64,
+}
+
+fn trace(bvh: &Bvh) -> Trace {
+    let motion = stylegestures::motion::pose::decimate(bvh, 20.0).unwrap_or_else(|_| bvh.clone());
+    let pos = joint_positions(&motion);
+    let feet = ["RightFoot", "LeftFoot"].map(|j| motion.joint_index(j).expect(j));
+    let mut t = Trace {
+        max_root_step: 0.0,
+        foot_min: f64::INFINITY,
+        foot_max: f64::NEG_INFINITY,
+        root_travel: 0.0,
+    };
+    for (f, frame) in pos.iter().enumerate() {
+        for &j in &feet {
+            t.foot_min = t.foot_min.min(frame[j].y);
+            t.foot_max = t.foot_max.max(frame[j].y);
+        }
+        if f > 0 {
+            let d = frame[0] - pos[f - 1][0];
+            let step = d.x.hypot(d.z);
+            t.max_root_step = t.max_root_step.max(step);
+            t.root_travel += step;
+        }
+    }
+    t
+}
+
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir.join("bvh"))
+        .unwrap()
+        .map(|e| {
+            e.unwrap()
+                .path()
+                .file_stem()
+                .unwrap()
+                .to_string_lossy()
+                .into_owned()
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn a_full_body_model_steps_continuously_with_its_feet_on_the_floor() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    let opts = DemoOptions {
+        files: 8,
+        seconds_per_file: 30.0,
+        seed: 601,
+        full_body: true,
+        ..DemoOptions::default()
+    };
+    make_demo_data(&data, &opts).unwrap();
+
+    // The data's own bounds, over every file.
+    let mut data_step: f64 = 0.0;
+    let (mut foot_min, mut foot_max) = (f64::INFINITY, f64::NEG_INFINITY);
+    for name in names(&data) {
+        let t = trace(&Bvh::from_file(data.join("bvh").join(format!("{name}.bvh"))).unwrap());
+        data_step = data_step.max(t.max_root_step);
+        foot_min = foot_min.min(t.foot_min);
+        foot_max = foot_max.max(t.foot_max);
+    }
+    let slack = FOOT_SLACK_OF_RANGE * (foot_max - foot_min);
+    eprintln!(
+        "data: largest root step {data_step:.3} per frame, feet {foot_min:.2}..{foot_max:.2}"
+    );
+
+    let cfg = TrainConfig {
+        body: Body::Full,
+        k: 2,
+        hidden: 32,
+        lookahead: 5,
+        batch_size: 20,
+        steps: 300,
+        warmup: 100,
+        log_every: 50,
+        val_every: 0,
+        checkpoint_every: 0,
+        sample_every: 0,
+        progress: false,
+        seed: 3,
+        ..TrainConfig::default()
+    };
+    let run = tmp.path().join("run");
+    run_training(&data, &run, &cfg, &TrainOptions::default()).unwrap();
+    let blob = export_run(&run, Quant::F32, 1.0).unwrap();
+    let model = stylegestures::flow::synthesis::model(&blob).unwrap();
+    assert!(
+        model.blob().root.is_some(),
+        "the blob records the root motion"
+    );
+
+    let held = std::fs::read_to_string(data.join("heldout.txt")).unwrap();
+    let name = held.split_whitespace().next().unwrap();
+    let wav = data.join("audio").join(format!("{name}.wav"));
+    for (seed, temperature) in [(0, 1.0), (1, 1.0), (0, 0.0)] {
+        let poses =
+            stylegestures::flow::synthesis::synth_wav(&model, &wav, seed, temperature).unwrap();
+        let text = stylegestures::flow::to_bvh::poses_to_bvh(&model, &poses).unwrap();
+        let out = Bvh::parse(&text).unwrap();
+        let t = trace(&out);
+        eprintln!(
+            "seed {seed}, temperature {temperature}: largest root step {:.3}, travel {:.1}, feet {:.2}..{:.2}",
+            t.max_root_step, t.root_travel, t.foot_min, t.foot_max
+        );
+        assert!(
+            t.max_root_step <= data_step,
+            "the root jumps {:.3} in one frame; the data's largest step is {data_step:.3}",
+            t.max_root_step
+        );
+        assert!(
+            t.foot_min >= foot_min - slack && t.foot_max <= foot_max + slack,
+            "feet at {:.2}..{:.2}, the data's {foot_min:.2}..{foot_max:.2} (slack {slack:.2})",
+            t.foot_min,
+            t.foot_max
+        );
+    }
+}
