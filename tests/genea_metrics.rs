@@ -387,3 +387,27 @@ fn plot_draws_each_histogram_where_its_speeds_are() {
         "{err}"
     );
 }
+
+/// The root's path and the feet's heights, on a closed form: a root that walks 0.5 units a
+/// frame along a line 3-4-5 (so 0.3 in x, 0.4 in z) while a foot bobs between 1 and 3.
+#[test]
+fn floor_measures_have_the_closed_form_step_travel_and_foot_range() {
+    use glam::DVec3;
+    use stylegestures::motion::genea::floor_measures;
+    let fps = 20.0;
+    let positions: Vec<Vec<DVec3>> = (0..201)
+        .map(|f| {
+            let t = f as f64;
+            let root = DVec3::new(0.3 * t, 90.0 + (0.1 * t).sin(), 0.4 * t);
+            let foot = DVec3::new(0.3 * t, 2.0 + (0.2 * t).sin(), 0.4 * t);
+            vec![root, foot]
+        })
+        .collect();
+    let m = floor_measures(&positions, 0, &[1], fps).expect("measures");
+    assert!((m.largest_root_step - 0.5).abs() < 1e-12);
+    // 200 frames of 0.5 in 10 s: 100 units, 600 a minute.
+    assert!((m.travel_per_minute - 600.0).abs() < 1e-9);
+    assert!(m.foot_height[0] >= 1.0 && m.foot_height[0] < 1.0 + 1e-3);
+    assert!(m.foot_height[1] <= 3.0 && m.foot_height[1] > 3.0 - 1e-3);
+    assert!(floor_measures(&positions, 0, &[], fps).is_none(), "no feet");
+}

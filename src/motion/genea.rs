@@ -45,6 +45,52 @@ pub struct FileMeasures {
     /// First canonical correlation with the reference file of the same index, where both
     /// have the same number of frames.
     pub cca: Option<f64>,
+    /// The root's path and the feet's heights, where the skeleton has a root and feet.
+    pub floor: Option<FloorMeasures>,
+}
+
+/// How the root travels over the floor and where the feet are (full-body motion: a root path
+/// without jumps, feet on the floor), in the BVH's units.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct FloorMeasures {
+    /// The largest horizontal (x, z) move of the root between two frames.
+    pub largest_root_step: f64,
+    /// The root's horizontal path length per minute.
+    pub travel_per_minute: f64,
+    /// The lowest and highest height (y) of any joint whose name ends in "Foot".
+    pub foot_height: [f64; 2],
+}
+
+/// [`FloorMeasures`] of positions whose joint `root` is the root and `feet` the feet.
+pub fn floor_measures(
+    positions: &[Vec<DVec3>],
+    root: usize,
+    feet: &[usize],
+    fps: f64,
+) -> Option<FloorMeasures> {
+    if feet.is_empty() || positions.len() < 2 {
+        return None;
+    }
+    let (mut largest, mut travel) = (0f64, 0f64);
+    for w in positions.windows(2) {
+        let d = w[1].get(root)? - *w[0].get(root)?;
+        let step = d.x.hypot(d.z);
+        largest = largest.max(step);
+        travel += step;
+    }
+    let mut foot = [f64::INFINITY, f64::NEG_INFINITY];
+    for f in positions {
+        for &j in feet {
+            let y = f.get(j)?.y;
+            foot = [foot[0].min(y), foot[1].max(y)];
+        }
+    }
+    let minutes = (positions.len() - 1) as f64 / fps / 60.0;
+    Some(FloorMeasures {
+        largest_root_step: largest,
+        travel_per_minute: travel / minutes.max(1e-12),
+        foot_height: foot,
+    })
 }
 
 /// Mean and standard deviation over files.
@@ -115,6 +161,9 @@ struct Motion {
     positions: Vec<Vec<DVec3>>,
     /// Indices (into `common`) of the hand joints.
     hands: Vec<usize>,
+    /// Index (into `common`) of the skeleton's root, if common, and of the feet.
+    root: Option<usize>,
+    feet: Vec<usize>,
 }
 
 fn load(path: &Path) -> Result<Bvh> {
@@ -158,11 +207,23 @@ fn prepare(path: &Path, bvh: &Bvh, fps: f64, common: &[String]) -> Result<Motion
         .filter(|(_, n)| n.ends_with("Hand"))
         .map(|(i, _)| i)
         .collect();
+    let root = bvh
+        .joints
+        .first()
+        .and_then(|r| common.iter().position(|n| *n == r.name));
+    let feet = common
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| n.ends_with("Foot"))
+        .map(|(i, _)| i)
+        .collect();
     Ok(Motion {
         file: path.to_path_buf(),
         fps,
         positions,
         hands,
+        root,
+        feet,
     })
 }
 
@@ -480,6 +541,9 @@ pub fn compare(generated: &[PathBuf], reference: &[PathBuf], audio: &[PathBuf]) 
                     .and_then(|p| {
                         first_canonical_correlation(&flat(&m.positions), &flat(&p.positions))
                     }),
+                floor: m
+                    .root
+                    .and_then(|r| floor_measures(&m.positions, r, &m.feet, m.fps)),
             }
         };
     let generated_m: Vec<FileMeasures> = gm
@@ -627,6 +691,36 @@ impl Report {
         }
         if let Some(c) = self.cca {
             s.push_str(&format!("{:<24} {:.3} (sd {:.3})\n", "CCA", c.mean, c.std));
+        }
+        let floors = |side: &[FileMeasures]| -> Option<FloorMeasures> {
+            let all: Vec<FloorMeasures> = side.iter().filter_map(|m| m.floor).collect();
+            (!all.is_empty() && all.len() == side.len()).then(|| FloorMeasures {
+                largest_root_step: all.iter().map(|f| f.largest_root_step).fold(0.0, f64::max),
+                travel_per_minute: all.iter().map(|f| f.travel_per_minute).sum::<f64>()
+                    / all.len() as f64,
+                foot_height: [
+                    all.iter()
+                        .map(|f| f.foot_height[0])
+                        .fold(f64::INFINITY, f64::min),
+                    all.iter()
+                        .map(|f| f.foot_height[1])
+                        .fold(f64::NEG_INFINITY, f64::max),
+                ],
+            })
+        };
+        if let (Some(g), Some(r)) = (floors(&self.generated), floors(&self.reference)) {
+            s.push_str(&format!(
+                "{:<24} generated {:.3}, reference {:.3} (largest per frame); travel {:.1} against {:.1} units/min\n",
+                "root path", g.largest_root_step, r.largest_root_step, g.travel_per_minute, r.travel_per_minute
+            ));
+            s.push_str(&format!(
+                "{:<24} generated {:.2}..{:.2}, reference {:.2}..{:.2}\n",
+                "foot height",
+                g.foot_height[0],
+                g.foot_height[1],
+                r.foot_height[0],
+                r.foot_height[1]
+            ));
         }
         s
     }

@@ -131,6 +131,20 @@ fn a_full_body_model_steps_continuously_with_its_feet_on_the_floor() {
             stylegestures::flow::synthesis::synth_wav(&model, &wav, seed, temperature).unwrap();
         let text = stylegestures::flow::to_bvh::poses_to_bvh(&model, &poses).unwrap();
         let out = Bvh::parse(&text).unwrap();
+        // Frame by frame (as `stream` writes) gives the same motion as all frames at once:
+        // the root's integration carries over from call to call.
+        let whole = stylegestures::flow::to_bvh::poses_to_motion(&model, &poses).unwrap();
+        let mut writer = stylegestures::flow::to_bvh::MotionWriter::new(&model).unwrap();
+        let d = model.sizes().pose;
+        let mut streamed = Vec::new();
+        for frame in poses.features.chunks_exact(d) {
+            let f64s: Vec<f64> = frame.iter().map(|&v| v as f64).collect();
+            streamed.extend(writer.motion(&f64s).unwrap().motion);
+        }
+        assert_eq!(
+            streamed, whole.motion,
+            "streamed frames differ from one pass"
+        );
         let t = trace(&out);
         eprintln!(
             "seed {seed}, temperature {temperature}: largest root step {:.3}, travel {:.1}, feet {:.2}..{:.2}",
