@@ -4,14 +4,14 @@
 //! loads and synthesises from control and from PCM, as the fuzz target drives them.
 
 use std::path::PathBuf;
-use stylegestures::flow::export::{build_blob, BlobMeta, Quant};
+use stylegestures::flow::export::{build_blob, BlobMeta, Quant, SkeletonMeta};
 use stylegestures::flow::params::{FlowParams, RnnParams, StepParams};
 use stylegestures_runtime::{Model, PoseFrame, Synthesizer};
 use stylegestures_weights::{CellType, CouplingScale, PadMode, Prior};
 
-/// Pose 2, the 27 mel bands, one past pose, no look-ahead, one flow step of hidden 2.
-fn tiny_flow(cell: CellType, prior: Prior, coupling: CouplingScale) -> FlowParams {
-    let (pose_dim, control_dim, seqlen, lookahead, hidden) = (2, 27, 1, 0, 2);
+/// Pose `pose_dim`, the 27 mel bands, one past pose, no look-ahead, one flow step of hidden 2.
+fn tiny_flow(cell: CellType, prior: Prior, coupling: CouplingScale, pose_dim: usize) -> FlowParams {
+    let (control_dim, seqlen, lookahead, hidden) = (27, 1, 0, 2);
     let mut v = 0u32;
     let mut values = |n: usize, scale: f32| -> Vec<f32> {
         (0..n)
@@ -33,14 +33,16 @@ fn tiny_flow(cell: CellType, prior: Prior, coupling: CouplingScale) -> FlowParam
     let step = StepParams {
         actnorm_bias: values(pose_dim, 0.1),
         actnorm_logs: values(pose_dim, 0.1),
-        perm: vec![1, 0],
-        sign_s: vec![1.0, -1.0],
+        perm: (0..pose_dim).rev().collect(),
+        sign_s: (0..pose_dim)
+            .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })
+            .collect(),
         log_s: values(pose_dim, 0.1),
         l: values(pose_dim * pose_dim, 0.1),
         u: values(pose_dim * pose_dim, 0.1),
         layers,
-        out_w: values(2 * hidden, 0.1),
-        out_b: values(2, 0.1),
+        out_w: values(2 * (pose_dim - pose_dim / 2) * hidden, 0.1),
+        out_b: values(2 * (pose_dim - pose_dim / 2), 0.1),
     };
     FlowParams {
         pose_dim,
@@ -79,15 +81,39 @@ fn seeds() -> Vec<(&'static str, Vec<u8>)> {
             Quant::Int8,
         ),
     ];
-    kinds
+    let mut out: Vec<(&'static str, Vec<u8>)> = kinds
         .into_iter()
         .map(|(name, cell, prior, coupling, quant)| {
-            let flow = tiny_flow(cell, prior, coupling);
+            let flow = tiny_flow(cell, prior, coupling, 2);
             let mut meta = BlobMeta::stylegestures_default(16000, PadMode::Constant, 2, 27);
             meta.notes = "fuzz seed (tests/fuzz_seeds.rs)".into();
             (name, build_blob(&flow, &meta, quant).unwrap())
         })
-        .collect()
+        .collect();
+    // A full-body model: one joint (the root) and the root's six travel features (blob
+    // format 4's root motion), with its skeleton.
+    let flow = tiny_flow(CellType::Lstm, Prior::Normal, CouplingScale::Sigmoid, 9);
+    let mut meta = BlobMeta::stylegestures_default(16000, PadMode::Constant, 9, 27);
+    meta.notes = "fuzz seed (tests/fuzz_seeds.rs)".into();
+    meta.skeleton = Some(SkeletonMeta {
+        hierarchy: "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition \
+                    Zposition Zrotation Xrotation Yrotation\n\tEnd Site\n\t{\n\t\tOFFSET 0 10 \
+                    0\n\t}\n}\n"
+            .into(),
+        frame_time: 0.05,
+        constant_frame: vec![0.0, 90.0, 0.0, 0.0, 0.0, 0.0],
+        pose_joints: vec!["Hips".into()],
+    });
+    meta.root = Some(stylegestures_weights::RootMotion {
+        joint: 0,
+        offset: 3,
+        velocity: 6,
+    });
+    out.push((
+        "tiny_full_body_int8.sgw",
+        build_blob(&flow, &meta, Quant::Int8).unwrap(),
+    ));
+    out
 }
 
 fn seed_dir() -> PathBuf {
