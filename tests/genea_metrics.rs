@@ -409,5 +409,8 @@ fn floor_measures_have_the_closed_form_step_travel_and_foot_range() {
     assert!((m.travel_per_minute - 600.0).abs() < 1e-9);
     assert!(m.foot_height[0] >= 1.0 && m.foot_height[0] < 1.0 + 1e-3);
     assert!(m.foot_height[1] <= 3.0 && m.foot_height[1] > 3.0 - 1e-3);
+    // The foot is never more than 2 above its lowest point, so always on the floor, and it
+    // moves 0.5 a frame with the root: 10 units/s of skate over any half second.
+    assert!((m.foot_skate - 10.0).abs() < 1e-9, "{}", m.foot_skate);
     assert!(floor_measures(&positions, 0, &[], fps).is_none(), "no feet");
 }

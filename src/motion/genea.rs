@@ -59,7 +59,15 @@ pub struct FloorMeasures {
     pub travel_per_minute: f64,
     /// The lowest and highest height (y) of any joint whose name ends in "Foot".
     pub foot_height: [f64; 2],
+    /// Foot skate: the mean horizontal speed (units/s, over half a second) of a foot while it
+    /// stays on the floor, within [`FOOT_CONTACT_BAND`] of the file's lowest foot height, for
+    /// that half second (a planted foot should not move).
+    pub foot_skate: f64,
 }
+
+/// How far above its lowest height a foot still counts as on the floor (BVH units: 2 cm
+/// for skeletons in cm).
+pub const FOOT_CONTACT_BAND: f64 = 2.0;
 
 /// [`FloorMeasures`] of positions whose joint `root` is the root and `feet` the feet.
 pub fn floor_measures(
@@ -85,11 +93,28 @@ pub fn floor_measures(
             foot = [foot[0].min(y), foot[1].max(y)];
         }
     }
+    // Over half a second, so that frame-to-frame jitter (capture noise) does not count as
+    // motion but a sliding foot does.
+    let span = ((fps / 2.0).round() as usize).max(1);
+    let (mut skate, mut contacts) = (0f64, 0usize);
+    for w in positions.windows(span + 1) {
+        for &j in feet {
+            let on_floor = w
+                .iter()
+                .all(|f| f.get(j).is_some_and(|p| p.y <= foot[0] + FOOT_CONTACT_BAND));
+            if on_floor {
+                let (a, b) = (w[0].get(j)?, w[span].get(j)?);
+                skate += (b.x - a.x).hypot(b.z - a.z) * fps / span as f64;
+                contacts += 1;
+            }
+        }
+    }
     let minutes = (positions.len() - 1) as f64 / fps / 60.0;
     Some(FloorMeasures {
         largest_root_step: largest,
         travel_per_minute: travel / minutes.max(1e-12),
         foot_height: foot,
+        foot_skate: skate / contacts.max(1) as f64,
     })
 }
 
@@ -706,6 +731,7 @@ impl Report {
                         .map(|f| f.foot_height[1])
                         .fold(f64::NEG_INFINITY, f64::max),
                 ],
+                foot_skate: all.iter().map(|f| f.foot_skate).sum::<f64>() / all.len() as f64,
             })
         };
         if let (Some(g), Some(r)) = (floors(&self.generated), floors(&self.reference)) {
@@ -720,6 +746,10 @@ impl Report {
                 g.foot_height[1],
                 r.foot_height[0],
                 r.foot_height[1]
+            ));
+            s.push_str(&format!(
+                "{:<24} generated {:.2}, reference {:.2} units/s (a foot's speed while on the floor)\n",
+                "foot skate", g.foot_skate, r.foot_skate
             ));
         }
         s
