@@ -61,10 +61,12 @@ impl MotionWriter {
             integrator: RootIntegrator::new(),
         });
         if let Some(r) = &root {
-            // Validation put the root among the pose joints; it must be the skeleton's root.
+            // Validation put the root among the pose joints; it must be the skeleton's root,
+            // with the position and rotation channels the travel is written to.
             if layout.joints.get(r.coding.joint as usize) != Some(&0) {
                 bail!("the model's root motion names a pose joint that is not the skeleton's root");
             }
+            crate::motion::root::check_root_channels(&template).context("model skeleton")?;
         }
         Ok(MotionWriter {
             template,
@@ -95,6 +97,9 @@ impl MotionWriter {
                 "feature length {} is not a multiple of the feature dimension {d}",
                 features.len()
             );
+        }
+        if let Some(i) = features.iter().position(|v| !v.is_finite()) {
+            bail!("feature value {i} is not finite");
         }
         let joint_features: Vec<f64> = features
             .chunks_exact(d)

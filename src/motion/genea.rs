@@ -95,7 +95,7 @@ pub fn floor_measures(
     }
     // Over half a second, so that frame-to-frame jitter (capture noise) does not count as
     // motion but a sliding foot does.
-    let span = ((fps / 2.0).round() as usize).max(1);
+    let span = (fps / 2.0).round().clamp(1.0, (positions.len() - 1) as f64) as usize;
     let (mut skate, mut contacts) = (0f64, 0usize);
     for w in positions.windows(span + 1) {
         for &j in feet {

@@ -53,7 +53,7 @@ pub struct RootTrack {
     /// Root position minus the smoothed trajectory, in the heading frame (x, y, z).
     pub offset: Vec<[f64; 3]>,
     /// Trajectory step in the heading frame (x, z) and heading turn (radians about +Y), since
-    /// the previous frame; frame 0 repeats frame 1's (as the reference).
+    /// the previous frame; frame 0 has frame 1's world step and turn (as the reference).
     pub velocity: Vec<[f64; 3]>,
 }
 
@@ -67,8 +67,8 @@ fn root_columns(bvh: &Bvh) -> Result<([usize; 3], [usize; 3], [Axis; 3])> {
     let Some(root) = bvh.joints.first() else {
         bail!("the skeleton has no joints");
     };
-    let pos = [Channel::Xposition, Channel::Yposition, Channel::Zposition]
-        .map(|c| root.channel_index(c).map(|k| root.channel_start + k));
+    let pos =
+        [Channel::Xposition, Channel::Yposition, Channel::Zposition].map(|c| root.channel_index(c));
     let (Some(rot), Some(order)) = (root.rotation_columns(), root.rotation_order()) else {
         bail!(
             "full-body motion needs a root ('{}') with three rotation channels",
@@ -86,6 +86,12 @@ fn root_columns(bvh: &Bvh) -> Result<([usize; 3], [usize; 3], [Axis; 3])> {
             root.name
         ),
     }
+}
+
+/// Checks that `bvh`'s root has the three position and three rotation channels the root's
+/// travel needs (a clear error otherwise).
+pub fn check_root_channels(bvh: &Bvh) -> Result<()> {
+    root_columns(bvh).map(|_| ())
 }
 
 /// Gaussian smoothing with edge values repeated (as scipy's `gaussian_filter1d`, mode
@@ -185,13 +191,16 @@ pub fn split_root(bvh: &mut Bvh, position_sigma: f64, rotation_sigma: f64) -> Re
         for (c, v) in rot_cols.iter().zip(quat_to_euler(relative, order)) {
             row[*c] = v;
         }
-        if f > 0 {
-            let step = inv * (traj - DVec3::new(tx[f - 1], 0.0, tz[f - 1]));
-            velocity.push([step.x, step.z, wrap(heading[f] - heading[f - 1])]);
-        }
+        // Frame 0 has no predecessor: as the reference, it takes frame 1's world step (and
+        // turn), in its own heading frame; a one-frame motion is still.
+        let (from, to) = match f {
+            0 if n > 1 => (0, 1),
+            0 => (0, 0),
+            _ => (f - 1, f),
+        };
+        let step = inv * DVec3::new(tx[to] - tx[from], 0.0, tz[to] - tz[from]);
+        velocity.push([step.x, step.z, wrap(heading[to] - heading[from])]);
     }
-    // Frame 0 has no predecessor: it repeats frame 1's (or is still for one frame).
-    velocity.insert(0, velocity.first().copied().unwrap_or([0.0; 3]));
     Ok(RootTrack { offset, velocity })
 }
 
@@ -356,6 +365,61 @@ mod tests {
             .velocity
             .iter()
             .all(|v| v[0].hypot(v[1]) < 3.0 && v[2].abs() < 0.1));
+    }
+
+    /// Closed form, against the reference's conventions: a root facing +X (yaw +90 deg about
+    /// +Y) that walks forward (+X) 2 units a frame has heading pi/2, a rotation relative to
+    /// the heading of identity and a step straight ahead in the heading frame (dz = 2,
+    /// dx = 0); turning 1 deg a frame about +Y gives dyaw = +1 deg.
+    #[test]
+    fn heading_offset_and_velocity_have_the_reference_conventions() {
+        let mut b = asset();
+        let (pos, rot, order) = root_columns(&b).expect("root");
+        let first = b.frame(0).to_vec();
+        b.motion = Vec::new();
+        for f in 0..120 {
+            let mut row = first.clone();
+            for (c, v) in rot
+                .iter()
+                .zip(quat_to_euler(axis_quat(Axis::Y, 90.0), order))
+            {
+                row[*c] = v;
+            }
+            row[pos[0]] = 2.0 * f as f64;
+            row[pos[1]] = 93.0;
+            row[pos[2]] = 5.0;
+            b.motion.extend_from_slice(&row);
+        }
+        let mut turning = b.clone();
+        let track = split_root(&mut b, POSITION_SMOOTHING, ROTATION_SMOOTHING).expect("split");
+        for f in 0..120 {
+            let [dx, dz, dyaw] = track.velocity[f];
+            // The smoothing keeps a line inside; its edges repeat the end values.
+            if (21..99).contains(&f) {
+                assert!(
+                    dx.abs() < 1e-9 && (dz - 2.0).abs() < 1e-9,
+                    "frame {f}: {dx} {dz}"
+                );
+            }
+            assert!(dyaw.abs() < 1e-12, "frame {f}: {dyaw}");
+            let q = euler_to_quat(rot.map(|c| b.frame(f)[c]), order);
+            assert!(q.dot(DQuat::IDENTITY).abs() > 1.0 - 1e-12, "frame {f}: {q}");
+            // The offset keeps the height; the trajectory takes x and z.
+            assert!((track.offset[f][1] - 93.0).abs() < 1e-9);
+        }
+        // Turning by +1 deg a frame about +Y gives dyaw = +1 deg (away from the edges, where
+        // the heading's smoothing window is whole).
+        for f in 0..120 {
+            let q = axis_quat(Axis::Y, 90.0 + f as f64);
+            let row = turning.frame_mut(f);
+            for (c, v) in rot.iter().zip(quat_to_euler(q, order)) {
+                row[*c] = v;
+            }
+        }
+        let track =
+            split_root(&mut turning, POSITION_SMOOTHING, ROTATION_SMOOTHING).expect("split");
+        let dyaw = track.velocity[60][2];
+        assert!((dyaw - 1f64.to_radians()).abs() < 1e-6, "{dyaw}");
     }
 
     #[test]

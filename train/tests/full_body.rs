@@ -28,6 +28,7 @@ struct Trace {
     foot_min: f64,
     foot_max: f64,
     root_travel: f64,
+    frames: usize,
 }
 
 fn trace(bvh: &Bvh) -> Trace {
@@ -39,6 +40,7 @@ fn trace(bvh: &Bvh) -> Trace {
         foot_min: f64::INFINITY,
         foot_max: f64::NEG_INFINITY,
         root_travel: 0.0,
+        frames: pos.len(),
     };
     for (f, frame) in pos.iter().enumerate() {
         for &j in &feet {
@@ -86,10 +88,13 @@ fn a_full_body_model_steps_continuously_with_its_feet_on_the_floor() {
 
     // The data's own bounds, over every file.
     let mut data_step: f64 = 0.0;
+    let (mut data_travel, mut data_frames) = (0.0, 0usize);
     let (mut foot_min, mut foot_max) = (f64::INFINITY, f64::NEG_INFINITY);
     for name in names(&data) {
         let t = trace(&Bvh::from_file(data.join("bvh").join(format!("{name}.bvh"))).unwrap());
         data_step = data_step.max(t.max_root_step);
+        data_travel += t.root_travel;
+        data_frames += t.frames;
         foot_min = foot_min.min(t.foot_min);
         foot_max = foot_max.max(t.foot_max);
     }
@@ -106,6 +111,15 @@ fn a_full_body_model_steps_continuously_with_its_feet_on_the_floor() {
         batch_size: 20,
         steps: 300,
         warmup: 100,
+        // The bundled recipe's (models/default.toml): every past pose seen, noise on them in
+        // training, the exp coupling scale; without these, a model this small and brief
+        // makes samples whose root jumps by more than the data's largest step now and then.
+        pose_dropout: 0.0,
+        pose_noise: 0.25,
+        pose_offset_noise: 0.5,
+        coupling_bound: 3.0,
+        lr: 3e-3,
+        control_gain: 0.3,
         log_every: 50,
         val_every: 0,
         checkpoint_every: 0,
@@ -154,6 +168,20 @@ fn a_full_body_model_steps_continuously_with_its_feet_on_the_floor() {
             t.max_root_step <= data_step,
             "the root jumps {:.3} in one frame; the data's largest step is {data_step:.3}",
             t.max_root_step
+        );
+        // The root does travel: the integration uses the sampled steps and turns. Sampled
+        // (temperature 1), at least a quarter of the data's distance per frame; the mode
+        // (temperature 0) is the still centre of the distribution, so only some.
+        let data_rate = data_travel / data_frames.max(1) as f64;
+        let rate = t.root_travel / t.frames.max(1) as f64;
+        let floor = if temperature > 0.0 {
+            0.25 * data_rate
+        } else {
+            0.01 * data_rate
+        };
+        assert!(
+            rate >= floor,
+            "the root travels {rate:.3} per frame, the data {data_rate:.3}"
         );
         assert!(
             t.foot_min >= foot_min - slack && t.foot_max <= foot_max + slack,
