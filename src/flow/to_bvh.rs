@@ -3,7 +3,7 @@
 use crate::flow::synthesis::Poses;
 use crate::motion::bvh::Bvh;
 use crate::motion::pose::{features_to_bvh, PoseLayout};
-use crate::motion::root::RootIntegrator;
+use crate::motion::root::{RootChannels, RootIntegrator};
 use anyhow::{bail, Context, Result};
 use stylegestures_runtime::Model;
 use stylegestures_weights::RootMotion;
@@ -22,6 +22,7 @@ pub fn poses_to_motion(model: &Model<'_>, poses: &Poses) -> Result<Bvh> {
 /// A full-body model's root travel, integrated frame by frame into world position and heading.
 struct RootWriter {
     coding: RootMotion,
+    channels: RootChannels,
     integrator: RootIntegrator,
 }
 
@@ -56,18 +57,21 @@ impl MotionWriter {
             .map(|i| sk.constant_frame.get(i).unwrap_or(0.0) as f64)
             .collect();
         let frame_time = 1.0 / model.blob().features.fps as f64;
-        let root = model.blob().root.map(|coding| RootWriter {
-            coding,
-            integrator: RootIntegrator::new(),
-        });
-        if let Some(r) = &root {
-            // Validation put the root among the pose joints; it must be the skeleton's root,
-            // with the position and rotation channels the travel is written to.
-            if layout.joints.get(r.coding.joint as usize) != Some(&0) {
-                bail!("the model's root motion names a pose joint that is not the skeleton's root");
+        // Validation put the root among the pose joints; it must be the skeleton's root,
+        // with the position and rotation channels the travel is written to.
+        let root = match model.blob().root {
+            None => None,
+            Some(coding) => {
+                if layout.joints.get(coding.joint as usize) != Some(&0) {
+                    bail!("the model's root motion names a pose joint that is not the skeleton's root");
+                }
+                Some(RootWriter {
+                    coding,
+                    channels: RootChannels::of(&template).context("model skeleton")?,
+                    integrator: RootIntegrator::new(),
+                })
             }
-            crate::motion::root::check_root_channels(&template).context("model skeleton")?;
-        }
+        };
         Ok(MotionWriter {
             template,
             layout,
@@ -115,10 +119,8 @@ impl MotionWriter {
         let (o, v) = (root.coding.offset as usize, root.coding.velocity as usize);
         for (f, frame) in features.chunks_exact(d).enumerate() {
             let triple = |at: usize| [frame[at], frame[at + 1], frame[at + 2]];
-            let mut row = motion.frame(f).to_vec();
             root.integrator
-                .apply(&motion, &mut row, triple(o), triple(v))?;
-            motion.frame_mut(f).copy_from_slice(&row);
+                .apply(&root.channels, motion.frame_mut(f), triple(o), triple(v))?;
         }
         Ok(motion)
     }

@@ -226,22 +226,20 @@ fn prepare(path: &Path, bvh: &Bvh, fps: f64, common: &[String]) -> Result<Motion
         .iter()
         .map(|f| index.iter().map(|&j| f[j]).collect())
         .collect();
-    let hands = common
-        .iter()
-        .enumerate()
-        .filter(|(_, n)| n.ends_with("Hand"))
-        .map(|(i, _)| i)
-        .collect();
+    let ending = |suffix: &str| -> Vec<usize> {
+        common
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| n.ends_with(suffix))
+            .map(|(i, _)| i)
+            .collect()
+    };
+    let hands = ending("Hand");
+    let feet = ending("Foot");
     let root = bvh
         .joints
         .first()
         .and_then(|r| common.iter().position(|n| *n == r.name));
-    let feet = common
-        .iter()
-        .enumerate()
-        .filter(|(_, n)| n.ends_with("Foot"))
-        .map(|(i, _)| i)
-        .collect();
     Ok(Motion {
         file: path.to_path_buf(),
         fps,

@@ -62,36 +62,48 @@ pub fn root_feature_names(root: &str) -> [String; 6] {
     ["px", "py", "pz", "dx", "dz", "dyaw"].map(|s| format!("{root}.{s}"))
 }
 
-/// The root's position columns (x, y, z) and rotation columns with their order.
-fn root_columns(bvh: &Bvh) -> Result<([usize; 3], [usize; 3], [Axis; 3])> {
-    let Some(root) = bvh.joints.first() else {
-        bail!("the skeleton has no joints");
-    };
-    let pos =
-        [Channel::Xposition, Channel::Yposition, Channel::Zposition].map(|c| root.channel_index(c));
-    let (Some(rot), Some(order)) = (root.rotation_columns(), root.rotation_order()) else {
-        bail!(
-            "full-body motion needs a root ('{}') with three rotation channels",
-            root.name
-        );
-    };
-    match pos {
-        [Some(x), Some(y), Some(z)]
-            if [x, y, z].iter().chain(&rot).all(|&c| c < bvh.num_channels) =>
-        {
-            Ok(([x, y, z], rot, order))
-        }
-        _ => bail!(
-            "full-body motion needs a root ('{}') with Xposition, Yposition and Zposition channels",
-            root.name
-        ),
-    }
+/// Where the root's travel is read and written in a frame: its position columns (x, y, z)
+/// and rotation columns with their order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RootChannels {
+    pub position: [usize; 3],
+    pub rotation: [usize; 3],
+    pub order: [Axis; 3],
+    /// The skeleton's channels per frame.
+    pub channels: usize,
 }
 
-/// Checks that `bvh`'s root has the three position and three rotation channels the root's
-/// travel needs (a clear error otherwise).
-pub fn check_root_channels(bvh: &Bvh) -> Result<()> {
-    root_columns(bvh).map(|_| ())
+impl RootChannels {
+    /// `bvh`'s root channels: three positions and three rotations (a clear error otherwise).
+    pub fn of(bvh: &Bvh) -> Result<RootChannels> {
+        let Some(root) = bvh.joints.first() else {
+            bail!("the skeleton has no joints");
+        };
+        let pos = [Channel::Xposition, Channel::Yposition, Channel::Zposition]
+            .map(|c| root.channel_index(c));
+        let (Some(rot), Some(order)) = (root.rotation_columns(), root.rotation_order()) else {
+            bail!(
+                "full-body motion needs a root ('{}') with three rotation channels",
+                root.name
+            );
+        };
+        match pos {
+            [Some(x), Some(y), Some(z)]
+                if [x, y, z].iter().chain(&rot).all(|&c| c < bvh.num_channels) =>
+            {
+                Ok(RootChannels {
+                    position: [x, y, z],
+                    rotation: rot,
+                    order,
+                    channels: bvh.num_channels,
+                })
+            }
+            _ => bail!(
+                "full-body motion needs a root ('{}') with Xposition, Yposition and Zposition channels",
+                root.name
+            ),
+        }
+    }
 }
 
 /// Gaussian smoothing with edge values repeated (as scipy's `gaussian_filter1d`, mode
@@ -141,7 +153,12 @@ fn wrap(a: f64) -> f64 {
 /// relative to the heading; position channels: [`RootTrack::offset`]). Needs a root with
 /// three position and three rotation channels.
 pub fn split_root(bvh: &mut Bvh, position_sigma: f64, rotation_sigma: f64) -> Result<RootTrack> {
-    let (pos_cols, rot_cols, order) = root_columns(bvh)?;
+    let RootChannels {
+        position: pos_cols,
+        rotation: rot_cols,
+        order,
+        ..
+    } = RootChannels::of(bvh)?;
     let n = bvh.frames();
     if n == 0 {
         return Ok(RootTrack {
@@ -239,22 +256,22 @@ impl RootIntegrator {
         )
     }
 
-    /// Writes the next frame's world root into `row` (a frame of `bvh`'s channels), whose
-    /// root rotation channels hold the rotation relative to the heading (as [`split_root`]
-    /// leaves them), from the frame's offset and velocity.
+    /// Writes the next frame's world root into `row` (a frame of the skeleton whose root
+    /// channels are `root`), whose root rotation channels hold the rotation relative to the
+    /// heading (as [`split_root`] leaves them), from the frame's offset and velocity.
     pub fn apply(
         &mut self,
-        bvh: &Bvh,
+        root: &RootChannels,
         row: &mut [f64],
         offset: [f64; 3],
         velocity: [f64; 3],
     ) -> Result<()> {
-        let (pos_cols, rot_cols, order) = root_columns(bvh)?;
-        if row.len() != bvh.num_channels {
+        let (pos_cols, rot_cols, order) = (root.position, root.rotation, root.order);
+        if row.len() != root.channels {
             bail!(
                 "a frame has {} values, the skeleton {} channels",
                 row.len(),
-                bvh.num_channels
+                root.channels
             );
         }
         let relative = euler_to_quat(rot_cols.map(|c| row[c]), order);
@@ -282,7 +299,12 @@ mod tests {
     /// A walk along a curve with a turning, swaying root: `n` frames.
     fn walking(n: usize) -> Bvh {
         let mut b = asset();
-        let (pos, rot, order) = root_columns(&b).expect("root");
+        let RootChannels {
+            position: pos,
+            rotation: rot,
+            order,
+            ..
+        } = RootChannels::of(&b).expect("root");
         let first = b.frame(0).to_vec();
         b.motion = Vec::new();
         for f in 0..n {
@@ -328,7 +350,8 @@ mod tests {
         let track =
             split_root(&mut relative, POSITION_SMOOTHING, ROTATION_SMOOTHING).expect("split");
         assert_eq!(track.offset.len(), 200);
-        let (pos, rot, order) = root_columns(&original).expect("root");
+        let channels = RootChannels::of(&original).expect("root");
+        let (pos, rot, order) = (channels.position, channels.rotation, channels.order);
         // The rigid motion: from the first frame's trajectory point and heading.
         let mut again = relative.clone();
         let mut first_world: Option<(DVec3, DQuat)> = None;
@@ -336,7 +359,7 @@ mod tests {
         for f in 0..again.frames() {
             let mut row = again.frame(f).to_vec();
             integ
-                .apply(&again, &mut row, track.offset[f], track.velocity[f])
+                .apply(&channels, &mut row, track.offset[f], track.velocity[f])
                 .expect("apply");
             again.frame_mut(f).copy_from_slice(&row);
             let p_orig = DVec3::from_array(pos.map(|c| original.frame(f)[c]));
@@ -374,7 +397,12 @@ mod tests {
     #[test]
     fn heading_offset_and_velocity_have_the_reference_conventions() {
         let mut b = asset();
-        let (pos, rot, order) = root_columns(&b).expect("root");
+        let RootChannels {
+            position: pos,
+            rotation: rot,
+            order,
+            ..
+        } = RootChannels::of(&b).expect("root");
         let first = b.frame(0).to_vec();
         b.motion = Vec::new();
         for f in 0..120 {

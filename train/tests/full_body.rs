@@ -11,6 +11,7 @@
 use std::path::Path;
 use stylegestures::flow::export::Quant;
 use stylegestures::motion::bvh::Bvh;
+use stylegestures::motion::genea::floor_measures;
 use stylegestures::motion::root::Body;
 use stylegestures::motion::stats::joint_positions;
 use stylegestures_train::demo::{make_demo_data, DemoOptions};
@@ -35,26 +36,16 @@ fn trace(bvh: &Bvh) -> Trace {
     let motion = stylegestures::motion::pose::decimate(bvh, 20.0).unwrap_or_else(|_| bvh.clone());
     let pos = joint_positions(&motion);
     let feet = ["RightFoot", "LeftFoot"].map(|j| motion.joint_index(j).expect(j));
-    let mut t = Trace {
-        max_root_step: 0.0,
-        foot_min: f64::INFINITY,
-        foot_max: f64::NEG_INFINITY,
-        root_travel: 0.0,
+    let fps = motion.fps();
+    let m = floor_measures(&pos, 0, &feet, fps).expect("a root, feet and frames");
+    let minutes = pos.len().saturating_sub(1) as f64 / fps / 60.0;
+    Trace {
+        max_root_step: m.largest_root_step,
+        foot_min: m.foot_height[0],
+        foot_max: m.foot_height[1],
+        root_travel: m.travel_per_minute * minutes,
         frames: pos.len(),
-    };
-    for (f, frame) in pos.iter().enumerate() {
-        for &j in &feet {
-            t.foot_min = t.foot_min.min(frame[j].y);
-            t.foot_max = t.foot_max.max(frame[j].y);
-        }
-        if f > 0 {
-            let d = frame[0] - pos[f - 1][0];
-            let step = d.x.hypot(d.z);
-            t.max_root_step = t.max_root_step.max(step);
-            t.root_travel += step;
-        }
     }
-    t
 }
 
 fn names(dir: &Path) -> Vec<String> {

@@ -851,15 +851,27 @@ mod tests {
         (phrases, loud, strength)
     }
 
-    fn motion(opts: &DemoOptions, i: usize) -> Motion {
+    /// The GENEA skeleton, 20 s of frames and [`track_data`] for them.
+    type Setup = (Bvh, usize, Vec<(f64, f64)>, Vec<f64>, Vec<f64>);
+
+    fn setup() -> Setup {
         let skel = Bvh::parse(stylegestures::import::to_blob::GENEA_SKELETON_BVH).expect("skel");
         let frames = 20 * FPS as usize;
         let (phrases, loud, strength) = track_data(frames);
-        let track = AudioTrack {
-            loud_db: &loud,
-            strength: &strength,
+        (skel, frames, phrases, loud, strength)
+    }
+
+    fn audio_track<'a>(loud: &'a [f64], strength: &'a [f64]) -> AudioTrack<'a> {
+        AudioTrack {
+            loud_db: loud,
+            strength,
             noise_db: -60.0,
-        };
+        }
+    }
+
+    fn motion(opts: &DemoOptions, i: usize) -> Motion {
+        let (skel, frames, phrases, loud, strength) = setup();
+        let track = audio_track(&loud, &strength);
         make_motion(&skel, &phrases, &track, frames, opts, i).expect("motion")
     }
 
@@ -874,14 +886,8 @@ mod tests {
         assert!(!opts.full_body, "upper body is the default");
         let m = motion(&opts, 1);
         assert!(m.lower.is_none());
-        let skel = Bvh::parse(stylegestures::import::to_blob::GENEA_SKELETON_BVH).expect("skel");
-        let frames = 20 * FPS as usize;
-        let (phrases, loud, strength) = track_data(frames);
-        let track = AudioTrack {
-            loud_db: &loud,
-            strength: &strength,
-            noise_db: -60.0,
-        };
+        let (skel, frames, phrases, loud, strength) = setup();
+        let track = audio_track(&loud, &strength);
         let mut g = Pcg32::new(stream_seed(5, 1, 2));
         let (mut old, gestures) =
             gesture::generate(&skel, &phrases, &track, FPS, frames, false, &mut g).expect("gen");
