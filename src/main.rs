@@ -146,6 +146,13 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Pad::Reflect)]
         pad: Pad,
     },
+    /// Rewrite a weight blob of an older format version in today's (the same weights; format 5
+    /// stores every tensor 64-byte aligned, so kernels read it in place).
+    Upgrade {
+        model: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Describe a weight blob: dimensions, features, scalers, skeleton, sizes.
     Inspect {
         model: PathBuf,
@@ -521,6 +528,20 @@ fn run(cli: Cli) -> Result<()> {
                 out!("\n{}", evaluate::summary_text(&results).trim_end());
             }
         }
+        Command::Upgrade { model, output } => {
+            let bytes = synthesis::load_model_bytes(Some(&model))?;
+            let blob =
+                synthesis::upgraded(&bytes).with_context(|| format!("{}", model.display()))?;
+            fsutil::write_atomic(&output, &blob)?;
+            out!(
+                "{}: format {} -> {} ({} -> {} bytes)",
+                output.display(),
+                stylegestures_weights::Blob::from_bytes(&bytes).map_or(0, |b| b.version),
+                stylegestures_weights::FORMAT_VERSION,
+                bytes.len(),
+                blob.len()
+            );
+        }
         Command::Inspect { model, json } => {
             let bytes = synthesis::load_model_bytes(Some(&model))?;
             let m = synthesis::model(&bytes)?;
@@ -592,7 +613,7 @@ fn run(cli: Cli) -> Result<()> {
             json,
         } => {
             let bytes = match preset {
-                Some(p) => bench::random_blob(p, quant)?,
+                Some(p) => stylegestures::io::aligned::aligned(&bench::random_blob(p, quant)?),
                 None => synthesis::load_model_bytes(model.as_deref())?,
             };
             let mut m = synthesis::model(&bytes)?;

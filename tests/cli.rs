@@ -530,3 +530,62 @@ fn evaluate_scores_speech_with_pauses_and_refuses_without_any() {
     // Nothing to score: a usage error.
     assert!(!exe().arg("evaluate").output().unwrap().status.success());
 }
+
+/// `upgrade` rewrites an older blob in today's format: aligned payloads, the same weights, the
+/// same motion; a file that is not a blob is a one-line error and no output.
+#[test]
+fn upgrade_rewrites_an_old_blob_with_the_same_motion() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut blob =
+        stylegestures_weights::Blob::from_bytes(stylegestures::flow::synthesis::DEFAULT_MODEL)
+            .unwrap();
+    blob.version = 4;
+    let old = tmp.path().join("old.sgw");
+    std::fs::write(&old, blob.to_vec().unwrap()).unwrap();
+    let new = tmp.path().join("new.sgw");
+    run_ok(exe().arg("upgrade").arg(&old).arg("-o").arg(&new));
+    let bytes = std::fs::read(&new).unwrap();
+    let upgraded = stylegestures_weights::Blob::from_bytes(&bytes).unwrap();
+    assert_eq!(upgraded.version, stylegestures_weights::FORMAT_VERSION);
+    let text = run_ok(exe().arg("inspect").arg(&new));
+    assert!(text.contains("aligned_payloads         true"), "{text}");
+    let text = run_ok(exe().arg("inspect").arg(&old));
+    assert!(text.contains("aligned_payloads         false"), "{text}");
+    let wav = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/speech.wav");
+    let motion = |model: &Path, out: &str| {
+        let path = tmp.path().join(out);
+        run_ok(
+            exe()
+                .arg("synth")
+                .arg(&wav)
+                .arg("--model")
+                .arg(model)
+                .arg("-o")
+                .arg(&path),
+        );
+        std::fs::read(path).unwrap()
+    };
+    assert_eq!(
+        motion(&old, "old.bvh"),
+        motion(&new, "new.bvh"),
+        "the same motion"
+    );
+
+    let not_a_blob = tmp.path().join("speech.sgw");
+    std::fs::copy(&wav, &not_a_blob).unwrap();
+    let out = exe()
+        .arg("upgrade")
+        .arg(&not_a_blob)
+        .arg("-o")
+        .arg(tmp.path().join("x.sgw"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success()
+            && err.contains("speech.sgw")
+            && err.contains("not a stylegestures weight blob"),
+        "{err}"
+    );
+    assert!(!tmp.path().join("x.sgw").exists());
+}

@@ -99,6 +99,119 @@ fn damaged_bodies_with_a_valid_crc_never_panic() {
     );
 }
 
+/// `blob` encoded as format `version`.
+fn as_version(blob: &Blob<'_>, version: u16) -> Vec<u8> {
+    let mut b = blob.clone();
+    b.version = version;
+    b.to_vec().unwrap()
+}
+
+/// Every tensor payload of a decoded blob, in a fixed order.
+fn payloads<'a>(b: &Blob<'a>) -> Vec<&'a [u8]> {
+    use stylegestures_weights::{Tensor, TensorData};
+    let mut tensors: Vec<&Tensor<'a>> = vec![
+        &b.scalers.pose_mean,
+        &b.scalers.pose_std,
+        &b.scalers.control_mean,
+        &b.scalers.control_std,
+        &b.scalers.silence,
+    ];
+    for s in &b.steps {
+        tensors.extend([&s.inverse, &s.inverse_bias, &s.out_w, &s.out_b]);
+        for l in &s.layers {
+            tensors.extend([&l.w_ih, &l.w_hh, &l.b_ih, &l.b_hh]);
+        }
+        if let Some(f) = &s.forward {
+            tensors.extend([&f.actnorm_bias, &f.actnorm_logs, &f.weight]);
+        }
+    }
+    if let Some(sk) = &b.skeleton {
+        tensors.push(&sk.constant_frame);
+    }
+    tensors
+        .into_iter()
+        .flat_map(|t| match t.data {
+            TensorData::F32(d) | TensorData::F16(d) => vec![d],
+            TensorData::I8 { scales, values } => vec![scales, values],
+        })
+        .collect()
+}
+
+#[test]
+fn version_5_payloads_are_aligned_and_hold_the_same_tensors() {
+    for quant in [Quant::F32, Quant::F16, Quant::Int8] {
+        let b = import_fixture("small_lstm", quant);
+        let decoded = Blob::from_bytes(&b).unwrap();
+        assert_eq!(decoded.version, 5);
+        let base = b.as_ptr() as usize;
+        let all = payloads(&decoded);
+        assert!(all.len() > 40, "{quant:?}: {} payloads", all.len());
+        for (i, p) in all.iter().enumerate() {
+            let offset = p.as_ptr() as usize - base;
+            assert_eq!(
+                offset % stylegestures_weights::PAYLOAD_ALIGN,
+                0,
+                "{quant:?}: payload {i} at {offset}"
+            );
+        }
+        // The same model as format 4 (unaligned): the same tensors, 64 bytes more per payload.
+        let v4 = as_version(&decoded, 4);
+        let old = Blob::from_bytes(&v4).unwrap();
+        assert_eq!(payloads(&old), all, "{quant:?}");
+        let mut same = old.clone();
+        same.version = 5;
+        assert_eq!(same, decoded, "{quant:?}");
+        assert!(
+            b.len() >= v4.len() + 64 * all.len(),
+            "{quant:?}: {} against {}",
+            b.len(),
+            v4.len()
+        );
+    }
+}
+
+#[test]
+fn damaged_alignment_padding_is_refused() {
+    let b = blob();
+    let decoded = Blob::from_bytes(&b).unwrap();
+    // The first payload (pose_mean, f32): stored as varint(len + 64), p, p zero bytes, data.
+    let data = payloads(&decoded)[0];
+    let at = data.as_ptr() as usize - b.as_ptr() as usize;
+    let stored_len = data.len() + 64;
+    let varint = [(stored_len as u8 & 0x7F) | 0x80, (stored_len >> 7) as u8];
+    assert!(
+        stored_len >= 128 && stored_len < 1 << 14,
+        "a two-byte length"
+    );
+    let p = (0..64usize)
+        .find(|&p| b[at - 1 - p] as usize == p && b[at - 3 - p..at - 1 - p] == varint)
+        .expect("the padding byte");
+    for (bad, what) in [
+        (64u8, "padding byte out of range"),
+        (255, "padding byte out of range"),
+    ] {
+        let mut m = b.clone();
+        m[at - 1 - p] = bad;
+        fix_crc(&mut m);
+        assert_eq!(
+            Blob::from_bytes(&m).unwrap_err(),
+            Error::BadPayload(what),
+            "p = {bad}"
+        );
+    }
+    // A padding byte one off: the data would start one byte early or late.
+    for shifted in [p.wrapping_sub(1), p + 1].into_iter().filter(|&q| q < 64) {
+        let mut m = b.clone();
+        m[at - 1 - p] = shifted as u8;
+        fix_crc(&mut m);
+        assert_eq!(
+            Blob::from_bytes(&m).unwrap_err(),
+            Error::BadPayload("not aligned to 64 bytes"),
+            "p = {shifted}"
+        );
+    }
+}
+
 /// Rewrites the trailing CRC-32 of a blob after its body was changed.
 fn fix_crc(m: &mut [u8]) {
     let body = m.len() - 4;
@@ -180,11 +293,12 @@ fn version_1_blobs_still_load_with_temperature_1() {
     let b = blob();
     let mut decoded = Blob::from_bytes(&b).unwrap();
     decoded.synthesis.temperature = 0.4;
+    let v4 = as_version(&decoded, 4);
     decoded.version = 1;
     let v1 = decoded.to_vec().unwrap();
     assert_eq!(
         v1.len(),
-        b.len() - 7,
+        v4.len() - 7,
         "version 1 has no version-2, -3 or -4 section"
     );
     let back = Blob::from_bytes(&v1).unwrap();
@@ -197,11 +311,12 @@ fn version_1_blobs_still_load_with_temperature_1() {
 fn version_2_blobs_still_load_without_a_style_channel() {
     let b = blob();
     let mut decoded = Blob::from_bytes(&b).unwrap();
+    let v4 = as_version(&decoded, 4);
     decoded.version = 2;
     let v2 = decoded.to_vec().unwrap();
     assert_eq!(
         v2.len(),
-        b.len() - 2,
+        v4.len() - 2,
         "version 2 has no version-3 or -4 section"
     );
     let back = Blob::from_bytes(&v2).unwrap();
@@ -222,9 +337,10 @@ fn version_2_blobs_still_load_without_a_style_channel() {
 fn version_3_blobs_still_load_without_root_motion() {
     let b = blob();
     let mut decoded = Blob::from_bytes(&b).unwrap();
+    let v4 = as_version(&decoded, 4);
     decoded.version = 3;
     let v3 = decoded.to_vec().unwrap();
-    assert_eq!(v3.len(), b.len() - 1, "version 3 has no version-4 section");
+    assert_eq!(v3.len(), v4.len() - 1, "version 3 has no version-4 section");
     let back = Blob::from_bytes(&v3).unwrap();
     assert_eq!((back.version, back.root), (3, None));
     let root = stylegestures_weights::RootMotion {

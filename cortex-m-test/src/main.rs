@@ -27,7 +27,13 @@ use cortex_m_semihosting::{debug, hio};
 use panic_semihosting as _;
 use stylegestures_runtime::{Model, PoseFrame, Synthesizer};
 
-static MODEL: &[u8] = include_bytes!("../data/model.sgw");
+/// Bytes at a 64-byte aligned address, as a version-5 blob's payloads expect to be read in
+/// place (typed) by the kernels.
+#[repr(C, align(64))]
+struct Aligned<T: ?Sized>(T);
+
+static MODEL: &[u8] = &ALIGNED_MODEL.0;
+static ALIGNED_MODEL: &Aligned<[u8]> = &Aligned(*include_bytes!("../data/model.sgw"));
 static CONTROL: &[u8] = include_bytes!("../data/control.f32");
 static LATENTS: &[u8] = include_bytes!("../data/latents.f32");
 static PCM: &[u8] = include_bytes!("../data/pcm.f32");

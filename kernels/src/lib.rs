@@ -14,6 +14,9 @@
 //! run time (call it once, at load); without, it picks what `cfg(target_feature)` enables.
 //! `unsafe` is confined to the SIMD variants, each block with its `// SAFETY:` argument.
 //!
+//! Weights aligned for their type (a version-5 blob loaded at an aligned address) are read
+//! as typed slices ([`typed`]); others are decoded from bytes, with the same results.
+//!
 //! Also here: the exp-based activations of the SIMD cells ([`activation`]) and the real FFT of
 //! the runtime's front end ([`fft`]). Depends on no other crate of the workspace (libm, and
 //! std only for CPU detection); the runtime uses it. `kernels/tests/variants.rs` is the one
@@ -31,6 +34,7 @@ pub mod activation;
 mod arm;
 pub mod fft;
 pub mod scalar;
+pub mod typed;
 #[cfg(target_arch = "x86_64")]
 mod x86_64;
 
@@ -320,6 +324,24 @@ pub(crate) fn float_rows(
         return;
     }
     for (yv, row) in y.iter_mut().zip(w.chunks_exact(row_bytes)) {
+        store(yv, dot(row, x), accumulate);
+    }
+}
+
+/// As [`float_rows`] over typed rows (`w` as `T` values, `x.len()` per row).
+#[inline(always)]
+pub(crate) fn typed_rows<T>(
+    w: &[T],
+    x: &[f32],
+    y: &mut [f32],
+    accumulate: bool,
+    dot: impl Fn(&[T], &[f32]) -> f32,
+) {
+    if x.is_empty() {
+        y.iter_mut().for_each(|v| store(v, 0.0, accumulate));
+        return;
+    }
+    for (yv, row) in y.iter_mut().zip(w.chunks_exact(x.len())) {
         store(yv, dot(row, x), accumulate);
     }
 }

@@ -2,7 +2,8 @@
 //! independent accumulators let the compiler vectorise it for whatever the build targets.
 
 use crate::activation::{gru_cell_with, lstm_cell_with};
-use crate::{float_rows, int_rows, le_f32};
+use crate::typed::{f32s, u16s};
+use crate::{float_rows, int_rows, le_f32, typed_rows};
 
 const LANES: usize = 8;
 
@@ -21,6 +22,26 @@ pub fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
     let mut sum = acc.iter().sum::<f32>();
     for (r, xv) in row_tail.chunks_exact(4).zip(x_tail) {
         sum += le_f32(r) * xv;
+    }
+    sum
+}
+
+/// As [`dot_f32`] with the row already typed (aligned weights); the same sum in the same
+/// order.
+#[inline]
+pub fn dot_f32_typed(row: &[f32], x: &[f32]) -> f32 {
+    let mut acc = [0f32; LANES];
+    let rows = row.chunks_exact(LANES);
+    let xs = x.chunks_exact(LANES);
+    let (row_tail, x_tail) = (rows.remainder(), xs.remainder());
+    for (r, xv) in rows.zip(xs) {
+        for l in 0..LANES {
+            acc[l] += r[l] * xv[l];
+        }
+    }
+    let mut sum = acc.iter().sum::<f32>();
+    for (r, xv) in row_tail.iter().zip(x_tail) {
+        sum += r * xv;
     }
     sum
 }
@@ -54,6 +75,25 @@ pub fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
     sum
 }
 
+/// As [`dot_f16`] with the row already typed (aligned weights).
+#[inline]
+pub fn dot_f16_typed(row: &[u16], x: &[f32]) -> f32 {
+    let mut acc = [0f32; LANES];
+    let rows = row.chunks_exact(LANES);
+    let xs = x.chunks_exact(LANES);
+    let (row_tail, x_tail) = (rows.remainder(), xs.remainder());
+    for (r, xv) in rows.zip(xs) {
+        for l in 0..LANES {
+            acc[l] += f16_to_f32(r[l]) * xv[l];
+        }
+    }
+    let mut sum = acc.iter().sum::<f32>();
+    for (r, xv) in row_tail.iter().zip(x_tail) {
+        sum += f16_to_f32(*r) * xv;
+    }
+    sum
+}
+
 /// Exact i32 dot product of int8 weights with quantised activations (one block).
 #[inline]
 pub fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
@@ -74,11 +114,17 @@ pub fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
 }
 
 pub(crate) fn matvec_f32(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
-    float_rows(w, 4, x, y, accumulate, dot_f32)
+    match f32s(w) {
+        Some(w) => typed_rows(w, x, y, accumulate, dot_f32_typed),
+        None => float_rows(w, 4, x, y, accumulate, dot_f32),
+    }
 }
 
 pub(crate) fn matvec_f16(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
-    float_rows(w, 2, x, y, accumulate, dot_f16)
+    match u16s(w) {
+        Some(w) => typed_rows(w, x, y, accumulate, dot_f16_typed),
+        None => float_rows(w, 2, x, y, accumulate, dot_f16),
+    }
 }
 
 pub(crate) fn matvec_i8(

@@ -122,6 +122,50 @@ fn f32_every_variant_matches_the_exact_sum() {
     }
 }
 
+/// Weights read in place where aligned (a version-5 blob) and decoded from bytes where not
+/// give the same bits: the same sums in the same order.
+#[test]
+fn float_weights_at_any_alignment_give_the_same_bits() {
+    for (rows, cols) in [(3, 17), (8, 64), (5, 100)] {
+        let w = values(rows * cols, 5 + cols as u64);
+        let x = values(cols, 6 + rows as u64);
+        let f32b = f32_bytes(&w);
+        let f16b: Vec<u8> = w
+            .iter()
+            .flat_map(|v| half::f16::from_f32(*v).to_bits().to_le_bytes())
+            .collect();
+        for k in Kernels::available() {
+            for (bytes, f16) in [(&f32b, false), (&f16b, true)] {
+                let mut results = Vec::new();
+                let mut buf = vec![0u8; bytes.len() + 64 + 4];
+                // The first 64-byte aligned place in the buffer, then 1, 2 and 3 bytes on: the
+                // first is aligned for f32 and f16, the second and fourth for neither.
+                let aligned = buf.as_ptr().align_offset(64);
+                for offset in aligned..aligned + 4 {
+                    buf[offset..offset + bytes.len()].copy_from_slice(bytes);
+                    let wb = &buf[offset..offset + bytes.len()];
+                    let mut y = vec![0f32; rows];
+                    if f16 {
+                        k.matvec_f16(wb, &x, &mut y, false).unwrap();
+                    } else {
+                        k.matvec_f32(wb, &x, &mut y, false).unwrap();
+                    }
+                    results.push(y.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+                }
+                let what = format!(
+                    "{} {} {rows}x{cols}",
+                    k.name(),
+                    if f16 { "f16" } else { "f32" }
+                );
+                assert!(
+                    results.windows(2).all(|p| p[0] == p[1]),
+                    "{what}: {results:?}"
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn f16_every_variant_matches_the_exact_sum() {
     for rows in ROWS {

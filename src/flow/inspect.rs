@@ -29,6 +29,7 @@ pub fn describe(model: &Model<'_>) -> serde_json::Value {
     };
     json!({
         "format_version": b.version,
+        "aligned_payloads": b.version >= stylegestures_weights::ALIGNED_SINCE_VERSION,
         "pose_dim": d.pose_dim,
         "control_dim": d.control_dim,
         "seqlen": d.seqlen,
@@ -97,6 +98,7 @@ pub fn describe_text(model: &Model<'_>) -> String {
     };
     for k in [
         "format_version",
+        "aligned_payloads",
         "pose_dim",
         "control_dim",
         "seqlen",

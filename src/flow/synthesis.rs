@@ -1,6 +1,7 @@
 //! Host-side synthesis: WAV or control features in, poses out, through the no_std runtime.
 
 use crate::audio::{read_wav, resample, Audio};
+use crate::io::aligned::{aligned, AlignedBytes};
 use crate::io::npy::Array;
 use anyhow::{bail, Context, Result};
 use std::path::Path;
@@ -9,19 +10,29 @@ use stylegestures_runtime::{Model, PoseFrame, Synthesizer};
 /// The bundled default model (see docs/training.md, "The bundled model": which weights it holds).
 pub static DEFAULT_MODEL: &[u8] = include_bytes!("../../models/default.sgw");
 
-/// Reads a model file, or the bundled model when `path` is `None`.
-pub fn load_model_bytes(path: Option<&Path>) -> Result<Vec<u8>> {
+/// Reads a model file, or the bundled model when `path` is `None`, into an aligned buffer
+/// (so that a version-5 blob's payloads are aligned in memory).
+pub fn load_model_bytes(path: Option<&Path>) -> Result<AlignedBytes> {
     let bytes = match path {
-        Some(p) => {
-            std::fs::read(p).with_context(|| format!("{}: cannot read model", p.display()))?
-        }
-        None => DEFAULT_MODEL.to_vec(),
+        Some(p) => aligned(
+            &std::fs::read(p).with_context(|| format!("{}: cannot read model", p.display()))?,
+        ),
+        None => aligned(DEFAULT_MODEL),
     };
     let name = path.map_or("bundled default model".to_string(), |p| {
         p.display().to_string()
     });
     Model::from_bytes(&bytes).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
     Ok(bytes)
+}
+
+/// `bytes` (a valid blob of any version this build reads) re-encoded in today's format, the
+/// same weights and settings.
+pub fn upgraded(bytes: &[u8]) -> Result<Vec<u8>> {
+    let mut blob =
+        stylegestures_weights::Blob::from_bytes(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
+    blob.version = stylegestures_weights::FORMAT_VERSION;
+    blob.to_vec().map_err(|e| anyhow::anyhow!("{e}"))
 }
 
 /// Parses model bytes that [`load_model_bytes`] already checked.

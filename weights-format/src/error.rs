@@ -34,6 +34,8 @@ pub enum Error {
     BadStyle(&'static str),
     /// The root motion section (version 4) does not fit the pose or the skeleton.
     BadRoot(&'static str),
+    /// A stored tensor payload's alignment padding (version 5) is damaged.
+    BadPayload(&'static str),
 }
 
 impl From<crate::size::SizeOverflow> for Error {
@@ -71,6 +73,7 @@ impl fmt::Display for Error {
             Error::BadSynthesisDefaults(what) => write!(f, "bad synthesis defaults: {what}"),
             Error::BadStyle(what) => write!(f, "bad style channel: {what}"),
             Error::BadRoot(what) => write!(f, "bad root motion: {what}"),
+            Error::BadPayload(what) => write!(f, "bad tensor payload: {what}"),
         }
     }
 }

@@ -6,7 +6,7 @@
 //! byte string makes it panic. Encoding (`Blob::to_vec`, [`OwnedTensor`]) needs `alloc`.
 //!
 //! Where things are: `schema.rs` (the blob's types, per format version), `tensor.rs` (typed
-//! views of tensor bytes), `validate.rs` (shapes against dimensions), [`size`] (checked size
+//! views of tensor bytes), `validate.rs` (shapes against dimensions), `align.rs` (aligned payloads, version 5), [`size`] (checked size
 //! arithmetic), `crc.rs`, `error.rs`. Depends on postcard, serde, heapless and half only, and on no
 //! other crate of the workspace; every other crate uses it.
 #![no_std]
@@ -15,6 +15,7 @@
 #[cfg(feature = "alloc")]
 extern crate alloc;
 
+mod align;
 mod crc;
 mod error;
 mod schema;
@@ -22,6 +23,7 @@ pub mod size;
 mod tensor;
 mod validate;
 
+pub use align::{ALIGNED_SINCE_VERSION, PAYLOAD_ALIGN};
 pub use crc::crc32;
 pub use error::{Error, Result};
 pub use schema::*;

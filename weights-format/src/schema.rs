@@ -2,7 +2,9 @@
 //! new [`FORMAT_VERSION`]. A version adds sections after the last one, so that a reader of
 //! version N also reads every older version: version 1 ends with [`Blob::notes`]; version 2
 //! appends [`SynthesisDefaults`] and the [`CouplingScale`]; version 3 the optional
-//! [`StyleChannel`]; version 4 the optional [`RootMotion`].
+//! [`StyleChannel`]; version 4 the optional [`RootMotion`]. Version 5 adds no section: it
+//! stores every tensor payload aligned to [`PAYLOAD_ALIGN`](crate::PAYLOAD_ALIGN) bytes
+//! (`align.rs`).
 
 use crate::{crc32, Error, Result, Tensor};
 use serde::{Deserialize, Serialize};
@@ -10,7 +12,7 @@ use serde::{Deserialize, Serialize};
 /// First four bytes of every blob.
 pub const MAGIC: [u8; 4] = *b"SGW\x01";
 /// The format version this build writes; it reads this one and every older one.
-pub const FORMAT_VERSION: u16 = 4;
+pub const FORMAT_VERSION: u16 = 5;
 /// The oldest format version this build reads.
 pub const OLDEST_FORMAT_VERSION: u16 = 1;
 /// Most flow steps a blob may hold (the GENEA entry has 16).
@@ -327,6 +329,17 @@ impl<'a> Blob<'a> {
         if crc32(body) != stored {
             return Err(Error::ChecksumMismatch);
         }
+        let mut blob = Self::decode_body(body)?;
+        if blob.version >= crate::ALIGNED_SINCE_VERSION {
+            crate::align::strip_padding(&mut blob, bytes)?;
+        }
+        let sizes = blob.validate()?;
+        Ok((blob, sizes))
+    }
+
+    /// The blob as stored between the version-1 fields' start and the checksum: the derived
+    /// fields, then each later version's section. Payloads stay as stored (padded in version 5).
+    fn decode_body(body: &'a [u8]) -> Result<Self> {
         let (mut blob, mut rest) =
             postcard::take_from_bytes::<Blob<'a>>(body).map_err(|_| Error::Decode)?;
         if blob.version >= 2 {
@@ -352,14 +365,30 @@ impl<'a> Blob<'a> {
         if !rest.is_empty() {
             return Err(Error::TrailingBytes);
         }
-        let sizes = blob.validate()?;
-        Ok((blob, sizes))
+        Ok(blob)
     }
 
-    /// Encodes the blob with its checksum, after validating it.
+    /// Encodes the blob with its checksum, after validating it. From version 5 on, every
+    /// payload is stored aligned (see `align.rs`).
     #[cfg(feature = "alloc")]
     pub fn to_vec(&self) -> Result<alloc::vec::Vec<u8>> {
         self.validate()?;
+        let mut out = if self.version >= crate::ALIGNED_SINCE_VERSION {
+            let payloads = crate::align::padded_payloads(self)?;
+            let mut out = crate::align::with_payloads(self, &payloads)?.encode_body()?;
+            crate::align::align_in_place(&mut out, |b| Blob::decode_body(b))?;
+            out
+        } else {
+            self.encode_body()?
+        };
+        let crc = crc32(&out);
+        out.extend_from_slice(&crc.to_le_bytes());
+        Ok(out)
+    }
+
+    /// The inverse of [`decode_body`](Self::decode_body), payloads as they are.
+    #[cfg(feature = "alloc")]
+    fn encode_body(&self) -> Result<alloc::vec::Vec<u8>> {
         let mut out = postcard::to_allocvec(self).map_err(|_| Error::Encode)?;
         if self.version >= 2 {
             let section = postcard::to_allocvec(&(self.synthesis, self.coupling))
@@ -374,8 +403,6 @@ impl<'a> Blob<'a> {
             let section = postcard::to_allocvec(&self.root).map_err(|_| Error::Encode)?;
             out.extend_from_slice(&section);
         }
-        let crc = crc32(&out);
-        out.extend_from_slice(&crc.to_le_bytes());
         Ok(out)
     }
 
