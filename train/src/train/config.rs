@@ -95,6 +95,12 @@ pub struct TrainConfig {
     /// model past poses that are off by a steady amount with a clean target, so it learns to
     /// pull back towards what the speech implies (see docs/training.md).
     pub pose_offset_noise: f64,
+    /// Gaussian noise added to every speech (control) input of the conditioning in training
+    /// (never in validation or synthesis), this many times each channel's standard
+    /// deviation, drawn afresh for every value. 0 (default, as the reference): none. A
+    /// regulariser of the many speech weights: without it a small model fits its training
+    /// speech far better than new speech of the same kind (train/tests/coupling.rs).
+    pub control_noise: f64,
     // optimisation
     /// Total optimisation steps.
     pub steps: u64,
@@ -166,6 +172,7 @@ impl Default for TrainConfig {
             coupling_bound: 0.0,
             pose_noise: 0.0,
             pose_offset_noise: 0.0,
+            control_noise: 0.0,
             steps: 80_000,
             lr: 1.5e-3,
             warmup: 3000,
@@ -366,6 +373,10 @@ impl TrainConfig {
             (0.0..=10.0).contains(&self.pose_offset_noise),
             "pose_offset_noise must be in [0, 10] (times each channel's std)"
         );
+        anyhow::ensure!(
+            (0.0..=10.0).contains(&self.control_noise),
+            "control_noise must be in [0, 10] (times each channel's std)"
+        );
         anyhow::ensure!(self.lr_floor >= 0.0, "lr_floor must not be negative");
         anyhow::ensure!(self.eps > 0.0, "eps must be positive");
         anyhow::ensure!(
@@ -461,6 +472,24 @@ mod tests {
         for bad in ["batch_chunks = 0", "batch_size = 8\nbatch_chunks = 9"] {
             let e = TrainConfig::from_toml_str(bad).unwrap_err();
             assert!(e.to_string().contains("batch_chunks is"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn control_noise_must_be_a_sane_multiple() {
+        let ok = TrainConfig::from_toml_str("control_noise = 0.5").unwrap();
+        assert_eq!(ok.control_noise, 0.5);
+        assert_eq!(TrainConfig::default().control_noise, 0.0);
+        for bad in [
+            "control_noise = -0.1",
+            "control_noise = nan",
+            "control_noise = 11.0",
+        ] {
+            let e = TrainConfig::from_toml_str(bad).unwrap_err();
+            assert!(
+                e.to_string().contains("control_noise must be in [0, 10]"),
+                "{bad}: {e}"
+            );
         }
     }
 

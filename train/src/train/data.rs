@@ -212,6 +212,23 @@ impl BatchSource for RandomSource {
     }
 }
 
+/// Adds `scale * N(0, 1)` to every control value of `cond` (the channels after the `seqlen`
+/// past-pose slots), one draw per value in (item, channel, frame) order; no draws when
+/// `scale` is 0.
+pub fn apply_control_noise(b: &mut TrainBatch, seqlen: usize, scale: f64, rng: &mut Pcg32) {
+    if scale <= 0.0 {
+        return;
+    }
+    let (first, t) = (seqlen * b.pose_dim, b.frames);
+    let mut spare = None;
+    for item in 0..b.batch {
+        let rows = (item * b.cond_dim + first) * t..(item + 1) * b.cond_dim * t;
+        for v in &mut b.cond[rows] {
+            *v += scale as f32 * rng.normal(&mut spare);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -259,6 +276,42 @@ mod tests {
         let mut same = clean.clone();
         let mut quiet = Pcg32::new(3);
         apply_pose_noise(&mut same, 2, 0.0, &step_std, &mut quiet);
+        assert_eq!(same.cond, clean.cond);
+        assert_eq!(quiet.to_state(), Pcg32::new(3).to_state());
+    }
+
+    #[test]
+    fn control_noise_perturbs_only_the_control_by_the_asked_amount() {
+        let clean = batch(&mut Pcg32::new(1));
+        let (d, seqlen, t) = (3, 2, clean.frames);
+        let mut noisy = clean.clone();
+        apply_control_noise(&mut noisy, seqlen, 0.4, &mut Pcg32::new(2));
+        assert_eq!(noisy.x, clean.x, "the target must stay clean");
+        let mut diffs = Vec::new();
+        for item in 0..clean.batch {
+            for row in 0..clean.cond_dim {
+                let at = (item * clean.cond_dim + row) * t;
+                let diff = (at..at + t).map(|i| (noisy.cond[i] - clean.cond[i]) as f64);
+                if row < seqlen * d {
+                    assert!(
+                        diff.into_iter().all(|v| v == 0.0),
+                        "past-pose row {row} changed"
+                    );
+                } else {
+                    diffs.extend(diff);
+                }
+            }
+        }
+        // Thousands of draws: the sample sd is within a few percent of the asked 0.4.
+        let sd = (diffs.iter().map(|v| v * v).sum::<f64>() / diffs.len() as f64).sqrt();
+        assert!(
+            diffs.len() > 1000 && (sd - 0.4).abs() < 0.04,
+            "{} draws, sd {sd}",
+            diffs.len()
+        );
+        let mut same = clean.clone();
+        let mut quiet = Pcg32::new(3);
+        apply_control_noise(&mut same, seqlen, 0.0, &mut quiet);
         assert_eq!(same.cond, clean.cond);
         assert_eq!(quiet.to_state(), Pcg32::new(3).to_state());
     }

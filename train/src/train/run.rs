@@ -16,8 +16,8 @@ use super::checkpoint::{
 };
 use super::config::{TrainConfig, TrainDevice};
 use super::data::{
-    apply_pose_dropout, apply_pose_noise, apply_pose_offset_noise, mask_validation_batches,
-    BatchSource, RandomSource, TrainBatch, VALIDATION_MASK_SEED,
+    apply_control_noise, apply_pose_dropout, apply_pose_noise, apply_pose_offset_noise,
+    mask_validation_batches, BatchSource, RandomSource, TrainBatch, VALIDATION_MASK_SEED,
 };
 use super::init::init_params;
 use super::model::{read, TrainFlow};
@@ -297,6 +297,10 @@ fn train_here(
         apply_pose_dropout(&mut batch, cfg.seqlen, cfg.pose_dropout, &mut rng);
         apply_pose_noise(&mut batch, cfg.seqlen, cfg.pose_noise, &step_std, &mut rng);
         apply_pose_offset_noise(&mut batch, cfg.seqlen, cfg.pose_offset_noise, &mut rng);
+        // The control the model sees has standard deviation `control_gain` (folded into the
+        // scalers), so the noise is in units of each channel's std.
+        let control_noise = cfg.control_noise * cfg.control_gain;
+        apply_control_noise(&mut batch, cfg.seqlen, control_noise, &mut rng);
         if !model.initialised() {
             let (x, c) = batch_tensors(&model, &batch, &dev)?;
             model.data_init(x, c);
