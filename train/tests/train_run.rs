@@ -30,6 +30,7 @@ fn tiny_cfg() -> TrainConfig {
         // Draws from the same generator as the batches: resume must carry them too.
         pose_noise: 0.5,
         pose_offset_noise: 0.3,
+        control_noise: 0.2,
         ..TrainConfig::default()
     }
 }
