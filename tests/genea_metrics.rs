@@ -230,6 +230,14 @@ fn a_60_fps_reference_is_compared_at_20_fps_and_says_so() {
         "r20.bvh",
         &bvh_text(100, 20.0, |f| x(f as f64 / 20.0)),
     );
+    // Two references at one other rate: one note for both.
+    let two = compare(&[g.clone(), g.clone()], &[r60.clone(), r60.clone()], &[]).unwrap();
+    let rate_notes: Vec<&String> = two.notes.iter().filter(|n| n.contains("fps")).collect();
+    assert!(
+        rate_notes.len() == 1 && rate_notes[0].starts_with("2 files ("),
+        "{:?}",
+        two.notes
+    );
     let a = compare(std::slice::from_ref(&g), &[r60], &[]).unwrap();
     let b = compare(&[g], &[r20], &[]).unwrap();
     assert!(

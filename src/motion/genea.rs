@@ -476,6 +476,9 @@ pub fn compare(generated: &[PathBuf], reference: &[PathBuf], audio: &[PathBuf]) 
         .chain(&refs)
         .map(Bvh::fps)
         .fold(f64::INFINITY, f64::min);
+    // Files brought to the common rate, one note per (rate, method): a folder of 60 fps
+    // references gives one line, not one per file.
+    let mut brought: Vec<(String, Vec<String>)> = Vec::new();
     for (p, b) in generated
         .iter()
         .zip(&gen)
@@ -488,12 +491,23 @@ pub fn compare(generated: &[PathBuf], reference: &[PathBuf], audio: &[PathBuf]) 
             } else {
                 "resampled (rotations by slerp)"
             };
-            notes.push(format!(
-                "{}: {:.3} fps {how} to {fps:.3} fps to compare at one rate",
-                p.display(),
+            let what = format!(
+                "{:.3} fps {how} to {fps:.3} fps to compare at one rate",
                 b.fps()
-            ));
+            );
+            let name = p.display().to_string();
+            match brought.iter_mut().find(|(w, _)| *w == what) {
+                Some((_, names)) => names.push(name),
+                None => brought.push((what, vec![name])),
+            }
         }
+    }
+    for (what, names) in brought {
+        notes.push(match names.as_slice() {
+            [one] => format!("{one}: {what}"),
+            [first, .., last] => format!("{} files ({first} ... {last}): {what}", names.len()),
+            [] => continue,
+        });
     }
     // The joints every file has, in the first generated file's order.
     let common: Vec<String> = gen[0]
