@@ -179,10 +179,7 @@ fn damaged_alignment_padding_is_refused() {
     let at = data.as_ptr() as usize - b.as_ptr() as usize;
     let stored_len = data.len() + 64;
     let varint = [(stored_len as u8 & 0x7F) | 0x80, (stored_len >> 7) as u8];
-    assert!(
-        stored_len >= 128 && stored_len < 1 << 14,
-        "a two-byte length"
-    );
+    assert!((128..1 << 14).contains(&stored_len), "a two-byte length");
     let p = (0..64usize)
         .find(|&p| b[at - 1 - p] as usize == p && b[at - 3 - p..at - 1 - p] == varint)
         .expect("the padding byte");
@@ -199,6 +196,15 @@ fn damaged_alignment_padding_is_refused() {
             "p = {bad}"
         );
     }
+    // A filler byte that is not zero (one model, one encoding).
+    let filler = if p > 0 { at - 1 } else { at + data.len() };
+    let mut m = b.clone();
+    m[filler] = 1;
+    fix_crc(&mut m);
+    assert_eq!(
+        Blob::from_bytes(&m).unwrap_err(),
+        Error::BadPayload("non-zero filler")
+    );
     // A padding byte one off: the data would start one byte early or late.
     for shifted in [p.wrapping_sub(1), p + 1].into_iter().filter(|&q| q < 64) {
         let mut m = b.clone();

@@ -12,7 +12,8 @@
 //!
 //! Which variant runs: [`Kernels::best`]. With the `std` feature it detects CPU features at
 //! run time (call it once, at load); without, it picks what `cfg(target_feature)` enables.
-//! `unsafe` is confined to the SIMD variants, each block with its `// SAFETY:` argument.
+//! `unsafe` is confined to the SIMD variants and the typed views of [`typed`], each block with
+//! its `// SAFETY:` argument.
 //!
 //! Weights aligned for their type (a version-5 blob loaded at an aligned address) are read
 //! as typed slices ([`typed`]); others are decoded from bytes, with the same results.

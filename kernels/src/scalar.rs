@@ -1,4 +1,5 @@
-//! The portable reference variant: plain Rust, no `unsafe`. Fixed-width chunks with
+//! The portable reference variant: plain Rust (no `unsafe` here; aligned weights are viewed
+//! as typed slices through [`crate::typed`]). Fixed-width chunks with
 //! independent accumulators let the compiler vectorise it for whatever the build targets.
 
 use crate::activation::{gru_cell_with, lstm_cell_with};

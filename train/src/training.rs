@@ -39,6 +39,15 @@ impl BatchSource for DatasetSource<'_> {
     fn pose_dim(&self) -> usize {
         self.dataset.pose_dim()
     }
+    fn speech_channels(&self) -> usize {
+        // The mel bands; not the style channel after them, and none when zeroed.
+        let style = usize::from(self.dataset.config.style.is_some());
+        if self.zero_control {
+            0
+        } else {
+            self.dataset.control_dim().saturating_sub(style)
+        }
+    }
     fn control_dim(&self) -> usize {
         self.dataset.control_dim()
     }

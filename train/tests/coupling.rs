@@ -212,7 +212,7 @@ fn make_data(dir: &Path) -> (String, Vec<[f64; 3]>) {
             }
             bvh.motion.extend_from_slice(&row);
         }
-        bvh.write_file(&dir.join("bvh").join(format!("{name}.bvh")))
+        bvh.write_file(dir.join("bvh").join(format!("{name}.bvh")))
             .unwrap();
     }
     let held = names.last().unwrap().clone();

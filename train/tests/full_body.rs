@@ -182,3 +182,138 @@ fn a_full_body_model_steps_continuously_with_its_feet_on_the_floor() {
         );
     }
 }
+
+/// The data's own poses, decoded by an exported blob's motion writer, give back the source
+/// motion: the root's height and per-frame floor steps and every joint's distance from the
+/// root, frame by frame, as in the source BVH at 20 fps. A blob whose root offset and
+/// velocity features were swapped (validation accepts either order), or a wrong sign or axis
+/// in the coding, would not. The tolerance, 0.01 cm, is far below any motion and far above
+/// the f32 rounding of the stored features (about 1e-5 cm on 100 cm).
+#[test]
+fn the_data_s_own_poses_decode_to_the_source_motion() {
+    use stylegestures_train::dataset::Dataset;
+    use stylegestures_train::training::RunData;
+    const TOLERANCE_CM: f64 = 0.01;
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    let opts = DemoOptions {
+        files: 2,
+        seconds_per_file: 20.0,
+        seed: 602,
+        full_body: true,
+        ..DemoOptions::default()
+    };
+    make_demo_data(&data, &opts).unwrap();
+    // One step is enough: only the blob's layout (scalers, skeleton, root coding) is used.
+    let cfg = TrainConfig {
+        body: Body::Full,
+        k: 1,
+        hidden: 4,
+        lookahead: 2,
+        batch_size: 2,
+        steps: 1,
+        warmup: 1,
+        log_every: 0,
+        val_every: 0,
+        checkpoint_every: 0,
+        sample_every: 0,
+        progress: false,
+        ..TrainConfig::default()
+    };
+    let run = tmp.path().join("run");
+    run_training(&data, &run, &cfg, &TrainOptions::default()).unwrap();
+    let blob = export_run(&run, Quant::F32, 1.0).unwrap();
+    let model = stylegestures::flow::synthesis::model(&blob).unwrap();
+    let ds = Dataset::load(&data, &RunData::load(&run).unwrap().dataset).unwrap();
+    let seq = &ds.valid[0];
+    let mut pose = seq.pose.clone();
+    ds.destandardise_pose(&mut pose);
+    let features: Vec<f64> = pose.iter().map(|&v| v as f64).collect();
+    let decode = |model: &stylegestures_runtime::Model<'_>| {
+        let mut writer = stylegestures::flow::to_bvh::MotionWriter::new(model).unwrap();
+        joint_positions(&writer.motion(&features).unwrap())
+    };
+    let decoded = decode(&model);
+    let source_bvh = Bvh::from_file(data.join("bvh").join(format!("{}.bvh", seq.name))).unwrap();
+    let source =
+        joint_positions(&stylegestures::motion::pose::decimate(&source_bvh, 20.0).unwrap());
+    assert_eq!(
+        decoded.len(),
+        source.len(),
+        "one decoded frame per source frame"
+    );
+    let root = 0;
+    // The joints the pose fixes: every ancestor's rotation is a pose joint's (the reference's
+    // full-body list leaves out some of the demo skeleton's spine and neck joints, which the
+    // writer holds at their neutral values, so joints below them differ by design).
+    let posed: Vec<&str> = model
+        .blob()
+        .skeleton
+        .unwrap()
+        .pose_joints
+        .split('\n')
+        .collect();
+    let exact: Vec<usize> = (0..source_bvh.joints.len())
+        .filter(|&j| {
+            let mut a = source_bvh.joints[j].parent;
+            while let Some(p) = a {
+                if !posed.contains(&source_bvh.joints[p].name.as_str()) {
+                    return false;
+                }
+                a = source_bvh.joints[p].parent;
+            }
+            true
+        })
+        .collect();
+    assert!(exact.len() >= 10, "{exact:?}");
+    let difference = |decoded: &[Vec<glam::DVec3>]| {
+        let mut worst: f64 = 0.0;
+        for f in 0..source.len() {
+            let (s, d) = (&source[f], &decoded[f]);
+            worst = worst.max((s[root].y - d[root].y).abs());
+            if f > 0 {
+                let step = |p: &[Vec<glam::DVec3>]| {
+                    let v = p[f][root] - p[f - 1][root];
+                    v.x.hypot(v.z)
+                };
+                worst = worst.max((step(&source) - step(decoded)).abs());
+            }
+            for &j in &exact {
+                let e = (s[j].distance(s[root]) - d[j].distance(d[root])).abs();
+                worst = worst.max(e);
+            }
+        }
+        worst
+    };
+    let worst = difference(&decoded);
+    // The root does travel in this file (so the steps are not trivially zero).
+    let path: f64 = (1..source.len())
+        .map(|f| {
+            let v = source[f][root] - source[f - 1][root];
+            v.x.hypot(v.z)
+        })
+        .sum();
+    eprintln!(
+        "{}: largest difference {worst:.2e} cm over {} frames; the root travels {path:.1} cm",
+        seq.name,
+        source.len()
+    );
+    assert!(path > 1.0, "the source's root travels only {path:.3} cm");
+    assert!(
+        worst <= TOLERANCE_CM,
+        "decoded motion differs from the source by {worst:.4} cm"
+    );
+    // The check can fail: the same blob with the root's offset and velocity features swapped
+    // (which validation accepts) decodes to another motion.
+    let mut swapped = stylegestures_weights::Blob::from_bytes(&blob).unwrap();
+    let root_coding = swapped.root.as_mut().unwrap();
+    std::mem::swap(&mut root_coding.offset, &mut root_coding.velocity);
+    let swapped = swapped.to_vec().unwrap();
+    let wrong = difference(&decode(
+        &stylegestures::flow::synthesis::model(&swapped).unwrap(),
+    ));
+    assert!(
+        wrong > 1.0,
+        "a swapped root coding decodes within {wrong:.4} cm"
+    );
+}

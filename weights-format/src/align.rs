@@ -7,7 +7,8 @@
 //! `PAYLOAD_ALIGN` bytes: `[p] [p filler bytes] [data] [63 - p filler bytes]`. Because the
 //! surplus is the same whatever `p` is, the writer encodes once with `p = 0`, finds where each
 //! payload landed, and moves its data to the next aligned offset in place: no length and so
-//! no other offset changes. The reader takes `p` from the first byte and checks the result.
+//! no other offset changes. The reader takes `p` from the first byte and checks the result
+//! (and that the filler is zeros).
 
 use crate::{Blob, Error, Result, Tensor, TensorData};
 
@@ -81,8 +82,19 @@ pub(crate) fn strip_padding<'a>(blob: &mut Blob<'a>, base: &'a [u8]) -> Result<(
         let data = stored
             .get(1 + p..1 + p + len)
             .ok_or(Error::BadPayload("padding byte out of range"))?;
-        if (data.as_ptr() as usize).wrapping_sub(start) % PAYLOAD_ALIGN != 0 {
+        if !(data.as_ptr() as usize)
+            .wrapping_sub(start)
+            .is_multiple_of(PAYLOAD_ALIGN)
+        {
             return Err(Error::BadPayload("not aligned to 64 bytes"));
+        }
+        // The filler is zeros, so that one model has one encoding.
+        let filler = stored
+            .get(1..1 + p)
+            .into_iter()
+            .chain(stored.get(1 + p + len..));
+        if filler.flatten().any(|&b| b != 0) {
+            return Err(Error::BadPayload("non-zero filler"));
         }
         *slice = data;
         Ok(())

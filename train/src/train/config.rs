@@ -95,9 +95,10 @@ pub struct TrainConfig {
     /// model past poses that are off by a steady amount with a clean target, so it learns to
     /// pull back towards what the speech implies (see docs/training.md).
     pub pose_offset_noise: f64,
-    /// Gaussian noise added to every speech (control) input of the conditioning in training
-    /// (never in validation or synthesis), this many times each channel's standard
-    /// deviation, drawn afresh for every value. 0 (default, as the reference): none. A
+    /// Gaussian noise added to every speech input (the mel bands of the control, not a style
+    /// channel) of the conditioning in training (never in validation or synthesis, nor in a
+    /// `--zero-control` run), this many times each channel's standard deviation, drawn afresh
+    /// for every value. 0 (default, as the reference): none. A
     /// regulariser of the many speech weights: without it a small model fits its training
     /// speech far better than new speech of the same kind (train/tests/coupling.rs).
     pub control_noise: f64,

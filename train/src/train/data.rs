@@ -76,6 +76,12 @@ pub trait BatchSource: Sync {
     /// Per pose channel, the standard deviation of the change from one frame to the next in
     /// the training data (the unit of `pose_noise`).
     fn pose_step_std(&self) -> Vec<f32>;
+    /// How many of each control frame's channels, from the first, are speech features that
+    /// `control_noise` perturbs: all of them by default; a style channel after the mel bands is
+    /// not speech, and a source whose control is zeroed (an ablation) has none.
+    fn speech_channels(&self) -> usize {
+        self.control_dim()
+    }
 }
 
 /// Adds `k * step_std[c] * N(0, 1)` to every past-pose value of `cond` (channel `c` of each
@@ -212,19 +218,32 @@ impl BatchSource for RandomSource {
     }
 }
 
-/// Adds `scale * N(0, 1)` to every control value of `cond` (the channels after the `seqlen`
-/// past-pose slots), one draw per value in (item, channel, frame) order; no draws when
-/// `scale` is 0.
-pub fn apply_control_noise(b: &mut TrainBatch, seqlen: usize, scale: f64, rng: &mut Pcg32) {
-    if scale <= 0.0 {
+/// Adds `scale * N(0, 1)` to the first `speech` channels of every control frame in `cond`
+/// (after the `seqlen` past-pose slots come the window's control frames, `control_dim`
+/// channels each), one draw per value in (item, channel, frame) order; no draws when `scale`
+/// or `speech` is 0.
+pub fn apply_control_noise(
+    b: &mut TrainBatch,
+    seqlen: usize,
+    control_dim: usize,
+    speech: usize,
+    scale: f64,
+    rng: &mut Pcg32,
+) {
+    if scale <= 0.0 || speech == 0 || control_dim == 0 {
         return;
     }
     let (first, t) = (seqlen * b.pose_dim, b.frames);
     let mut spare = None;
     for item in 0..b.batch {
-        let rows = (item * b.cond_dim + first) * t..(item + 1) * b.cond_dim * t;
-        for v in &mut b.cond[rows] {
-            *v += scale as f32 * rng.normal(&mut spare);
+        for row in first..b.cond_dim {
+            if (row - first) % control_dim >= speech {
+                continue;
+            }
+            let at = (item * b.cond_dim + row) * t;
+            for v in &mut b.cond[at..at + t] {
+                *v += scale as f32 * rng.normal(&mut spare);
+            }
         }
     }
 }
@@ -284,19 +303,19 @@ mod tests {
     fn control_noise_perturbs_only_the_control_by_the_asked_amount() {
         let clean = batch(&mut Pcg32::new(1));
         let (d, seqlen, t) = (3, 2, clean.frames);
+        // Control frames of 2 channels, the second not speech (as a style channel).
+        let (c, speech) = (2, 1);
+        assert_eq!((clean.cond_dim - seqlen * d) % c, 0);
         let mut noisy = clean.clone();
-        apply_control_noise(&mut noisy, seqlen, 0.4, &mut Pcg32::new(2));
+        apply_control_noise(&mut noisy, seqlen, c, speech, 0.4, &mut Pcg32::new(2));
         assert_eq!(noisy.x, clean.x, "the target must stay clean");
         let mut diffs = Vec::new();
         for item in 0..clean.batch {
             for row in 0..clean.cond_dim {
                 let at = (item * clean.cond_dim + row) * t;
                 let diff = (at..at + t).map(|i| (noisy.cond[i] - clean.cond[i]) as f64);
-                if row < seqlen * d {
-                    assert!(
-                        diff.into_iter().all(|v| v == 0.0),
-                        "past-pose row {row} changed"
-                    );
+                if row < seqlen * d || (row - seqlen * d) % c >= speech {
+                    assert!(diff.into_iter().all(|v| v == 0.0), "row {row} changed");
                 } else {
                     diffs.extend(diff);
                 }
@@ -311,7 +330,8 @@ mod tests {
         );
         let mut same = clean.clone();
         let mut quiet = Pcg32::new(3);
-        apply_control_noise(&mut same, seqlen, 0.0, &mut quiet);
+        apply_control_noise(&mut same, seqlen, c, speech, 0.0, &mut quiet);
+        apply_control_noise(&mut same, seqlen, c, 0, 0.4, &mut quiet);
         assert_eq!(same.cond, clean.cond);
         assert_eq!(quiet.to_state(), Pcg32::new(3).to_state());
     }

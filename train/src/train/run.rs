@@ -300,7 +300,14 @@ fn train_here(
         // The control the model sees has standard deviation `control_gain` (folded into the
         // scalers), so the noise is in units of each channel's std.
         let control_noise = cfg.control_noise * cfg.control_gain;
-        apply_control_noise(&mut batch, cfg.seqlen, control_noise, &mut rng);
+        apply_control_noise(
+            &mut batch,
+            cfg.seqlen,
+            source.control_dim(),
+            source.speech_channels(),
+            control_noise,
+            &mut rng,
+        );
         if !model.initialised() {
             let (x, c) = batch_tensors(&model, &batch, &dev)?;
             model.data_init(x, c);
