@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # Reproduces models/default.sgw: synthetic demo data, training, int8 export (the blob's notes
-# name the data folder). The committed blob was trained with this recipe (2026-12-16,
-# espeak-ng 1.51; the config's `keep_checkpoints` was 40 to score checkpoints, which changes
-# no bit of training) just before gemm's AVX-512 kernels were turned on: a retrained model
-# agrees with it statistically, bit for bit only with the same matrix kernels.
-# About 45 minutes on 2 CPU cores with ABLATION=1 (4000 steps at ~1.5 steps/s, the two runs
-# side by side, one core each; measured: 43 minutes for both), plus the demo data (~5 min).
+# name the data folder). The committed blob was trained with this recipe (2026-12-20,
+# espeak-ng 1.51, gemm's AVX-512 kernels, on a 2-vCPU AMD EPYC; trained to 1600 steps and
+# resumed to 4000, which is exact): a model retrained on a CPU without AVX-512 agrees with
+# it statistically, bit for bit only with the same matrix kernels.
+# About 45-50 minutes on 2 CPU cores with ABLATION=1 (4000 steps at ~1.3-1.6 steps/s, the two
+# runs side by side, one core each), plus the demo data (~5 min).
 # Needs espeak-ng (Debian package `espeak-ng`). STEPS
 # overrides the number of steps; ABLATION=1 also trains the same model with the speech zeroed
 # (runs/default-zero-control), for the comparison in the README.
