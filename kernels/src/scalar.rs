@@ -4,47 +4,40 @@
 
 use crate::activation::{gru_cell_with, lstm_cell_with};
 use crate::typed::{f32s, u16s};
-use crate::{float_rows, int_rows, le_f32, typed_rows};
+use crate::{float_rows, int_rows, typed_rows};
 
 const LANES: usize = 8;
 
-/// Dot product of one f32 row (little-endian bytes) with `x`.
-#[inline]
-pub fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
-    let mut acc = [0f32; LANES];
-    let rows = row.chunks_exact(4 * LANES);
-    let xs = x.chunks_exact(LANES);
-    let (row_tail, x_tail) = (rows.remainder(), xs.remainder());
-    for (r, xv) in rows.zip(xs) {
-        for l in 0..LANES {
-            acc[l] += le_f32(&r[4 * l..4 * l + 4]) * xv[l];
-        }
-    }
-    let mut sum = acc.iter().sum::<f32>();
-    for (r, xv) in row_tail.chunks_exact(4).zip(x_tail) {
-        sum += le_f32(r) * xv;
-    }
-    sum
-}
-
-/// As [`dot_f32`] with the row already typed (aligned weights); the same sum in the same
-/// order.
-#[inline]
-pub fn dot_f32_typed(row: &[f32], x: &[f32]) -> f32 {
+/// `sum_i value(row[i]) * x[i]`: `LANES` independent accumulators, then the tail. Every
+/// float dot below sums in this order, so bytes and typed weights give the same bits.
+#[inline(always)]
+fn dot_lanes<E>(row: &[E], x: &[f32], value: impl Fn(&E) -> f32) -> f32 {
     let mut acc = [0f32; LANES];
     let rows = row.chunks_exact(LANES);
     let xs = x.chunks_exact(LANES);
     let (row_tail, x_tail) = (rows.remainder(), xs.remainder());
     for (r, xv) in rows.zip(xs) {
         for l in 0..LANES {
-            acc[l] += r[l] * xv[l];
+            acc[l] += value(&r[l]) * xv[l];
         }
     }
     let mut sum = acc.iter().sum::<f32>();
     for (r, xv) in row_tail.iter().zip(x_tail) {
-        sum += r * xv;
+        sum += value(r) * xv;
     }
     sum
+}
+
+/// Dot product of one f32 row (little-endian bytes) with `x`.
+#[inline]
+pub fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
+    dot_lanes(row.as_chunks::<4>().0, x, |b| f32::from_le_bytes(*b))
+}
+
+/// As [`dot_f32`] with the row already typed (aligned weights).
+#[inline]
+pub fn dot_f32_typed(row: &[f32], x: &[f32]) -> f32 {
+    dot_lanes(row, x, |v| *v)
 }
 
 /// Half to single precision without branches, so the loop vectorises: the exponent and
@@ -56,43 +49,18 @@ pub fn f16_to_f32(h: u16) -> f32 {
     f32::from_bits(magnitude.to_bits() | (((h & 0x8000) as u32) << 16))
 }
 
-/// Dot product of one f16 row with `x`.
+/// Dot product of one f16 row (little-endian bytes) with `x`.
 #[inline]
 pub fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
-    let mut acc = [0f32; LANES];
-    let rows = row.chunks_exact(2 * LANES);
-    let xs = x.chunks_exact(LANES);
-    let (row_tail, x_tail) = (rows.remainder(), xs.remainder());
-    let h = |b: &[u8]| f16_to_f32(u16::from_le_bytes([b[0], b[1]]));
-    for (r, xv) in rows.zip(xs) {
-        for l in 0..LANES {
-            acc[l] += h(&r[2 * l..2 * l + 2]) * xv[l];
-        }
-    }
-    let mut sum = acc.iter().sum::<f32>();
-    for (r, xv) in row_tail.chunks_exact(2).zip(x_tail) {
-        sum += h(r) * xv;
-    }
-    sum
+    dot_lanes(row.as_chunks::<2>().0, x, |b| {
+        f16_to_f32(u16::from_le_bytes(*b))
+    })
 }
 
 /// As [`dot_f16`] with the row already typed (aligned weights).
 #[inline]
 pub fn dot_f16_typed(row: &[u16], x: &[f32]) -> f32 {
-    let mut acc = [0f32; LANES];
-    let rows = row.chunks_exact(LANES);
-    let xs = x.chunks_exact(LANES);
-    let (row_tail, x_tail) = (rows.remainder(), xs.remainder());
-    for (r, xv) in rows.zip(xs) {
-        for l in 0..LANES {
-            acc[l] += f16_to_f32(r[l]) * xv[l];
-        }
-    }
-    let mut sum = acc.iter().sum::<f32>();
-    for (r, xv) in row_tail.iter().zip(x_tail) {
-        sum += f16_to_f32(*r) * xv;
-    }
-    sum
+    dot_lanes(row, x, |h| f16_to_f32(*h))
 }
 
 /// Exact i32 dot product of int8 weights with quantised activations (one block).
