@@ -530,13 +530,12 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Upgrade { model, output } => {
             let bytes = synthesis::load_model_bytes(Some(&model))?;
-            let blob =
+            let (old, blob) =
                 synthesis::upgraded(&bytes).with_context(|| format!("{}", model.display()))?;
             fsutil::write_atomic(&output, &blob)?;
             out!(
-                "{}: format {} -> {} ({} -> {} bytes)",
+                "{}: format {old} -> {} ({} -> {} bytes)",
                 output.display(),
-                stylegestures_weights::Blob::from_bytes(&bytes).map_or(0, |b| b.version),
                 stylegestures_weights::FORMAT_VERSION,
                 bytes.len(),
                 blob.len()

@@ -27,12 +27,13 @@ pub fn load_model_bytes(path: Option<&Path>) -> Result<AlignedBytes> {
 }
 
 /// `bytes` (a valid blob of any version this build reads) re-encoded in today's format, the
-/// same weights and settings.
-pub fn upgraded(bytes: &[u8]) -> Result<Vec<u8>> {
+/// same weights and settings; with the version it had.
+pub fn upgraded(bytes: &[u8]) -> Result<(u16, Vec<u8>)> {
     let mut blob =
         stylegestures_weights::Blob::from_bytes(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let old = blob.version;
     blob.version = stylegestures_weights::FORMAT_VERSION;
-    blob.to_vec().map_err(|e| anyhow::anyhow!("{e}"))
+    Ok((old, blob.to_vec().map_err(|e| anyhow::anyhow!("{e}"))?))
 }
 
 /// Parses model bytes that [`load_model_bytes`] already checked.
