@@ -287,12 +287,7 @@ fn the_data_s_own_poses_decode_to_the_source_motion() {
     };
     let worst = difference(&decoded);
     // The root does travel in this file (so the steps are not trivially zero).
-    let path: f64 = (1..source.len())
-        .map(|f| {
-            let v = source[f][root] - source[f - 1][root];
-            v.x.hypot(v.z)
-        })
-        .sum();
+    let path = trace(&source_bvh).root_travel;
     eprintln!(
         "{}: largest difference {worst:.2e} cm over {} frames; the root travels {path:.1} cm",
         seq.name,
