@@ -1,5 +1,6 @@
 //! AVX2 + FMA + F16C: 8 f32 lanes, four independent accumulators (32 columns per step).
 
+use super::prefetch_ahead;
 use crate::activation::{gru_cell_with, lstm_cell_with, sigmoid, tanh};
 use crate::scalar;
 use crate::{float_rows, int_rows};
@@ -53,10 +54,6 @@ fn matvec_i8_rows(
     int_rows(values, scales, x, xq, y, accumulate, |r, x| dot_i8(r, x))
 }
 
-/// Prefetch distance of the weight rows, in rows (measured on AVX-512, K 16 / H 512: f32
-/// 24 against 32 ms per frame without).
-const PREFETCH_AHEAD: usize = 4;
-
 #[target_feature(enable = "avx2")]
 #[inline]
 fn hsum_ps(v: __m256) -> f32 {
@@ -86,9 +83,7 @@ fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
     while c + 32 <= n {
         for (k, a) in acc.iter_mut().enumerate() {
             let i = c + 8 * k;
-            // The same columns PREFETCH_AHEAD rows on (rows follow each other in memory); a
-            // prefetch dereferences nothing.
-            _mm_prefetch::<_MM_HINT_T0>(rp.wrapping_add(4 * (i + PREFETCH_AHEAD * n)).cast());
+            prefetch_ahead(rp.wrapping_add(4 * i));
             // SAFETY: i + 8 <= n, so 8 f32 of `x` and 32 bytes of `row` from element i are
             // in bounds; loadu has no alignment requirement.
             let (wv, xv) = unsafe {
@@ -127,9 +122,7 @@ fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
     while c + 32 <= n {
         for (k, a) in acc.iter_mut().enumerate() {
             let i = c + 8 * k;
-            // The same columns PREFETCH_AHEAD rows on (rows follow each other in memory); a
-            // prefetch dereferences nothing.
-            _mm_prefetch::<_MM_HINT_T0>(rp.wrapping_add(2 * (i + PREFETCH_AHEAD * n)).cast());
+            prefetch_ahead(rp.wrapping_add(2 * i));
             // SAFETY: i + 8 <= n: 16 bytes of `row` and 8 f32 of `x` from element i are in
             // bounds; unaligned loads.
             let (wv, xv) = unsafe {
@@ -168,9 +161,7 @@ fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
     while c + 32 <= n {
         for (k, a) in acc.iter_mut().enumerate() {
             let i = c + 16 * k;
-            // The same columns PREFETCH_AHEAD rows on (rows follow each other in memory); a
-            // prefetch dereferences nothing.
-            _mm_prefetch::<_MM_HINT_T0>(rp.wrapping_add(i + PREFETCH_AHEAD * n).cast());
+            prefetch_ahead(rp.wrapping_add(i));
             // SAFETY: i + 16 <= n: 16 bytes of `row` and 16 i16 of `xq` from i are in
             // bounds; unaligned loads.
             let (wv, xv) = unsafe {

@@ -1,6 +1,7 @@
 //! AVX-512 F + BW: 16 f32 lanes, four independent accumulators (64 columns per step); int8
 //! either through `vpmaddwd` + add or, with VNNI, `vpdpwssd`.
 
+use super::prefetch_ahead;
 use crate::activation::{gru_cell_with, lstm_cell_with, sigmoid, tanh};
 use crate::scalar;
 use crate::{float_rows, int_rows4};
@@ -111,9 +112,7 @@ fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
     while c + 64 <= n {
         for (k, a) in acc.iter_mut().enumerate() {
             let i = c + 16 * k;
-            // The same columns PREFETCH_AHEAD rows on (rows follow each other in memory); a
-            // prefetch dereferences nothing.
-            _mm_prefetch::<_MM_HINT_T0>(rp.wrapping_add(4 * (i + PREFETCH_AHEAD * n)).cast());
+            prefetch_ahead(rp.wrapping_add(4 * i));
             // SAFETY: i + 16 <= n, so 16 f32 of `x` and 64 bytes of `row` from element i are
             // in bounds; loadu has no alignment requirement.
             let (wv, xv) = unsafe {
@@ -152,9 +151,7 @@ fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
     while c + 64 <= n {
         for (k, a) in acc.iter_mut().enumerate() {
             let i = c + 16 * k;
-            // The same columns PREFETCH_AHEAD rows on (rows follow each other in memory); a
-            // prefetch dereferences nothing.
-            _mm_prefetch::<_MM_HINT_T0>(rp.wrapping_add(2 * (i + PREFETCH_AHEAD * n)).cast());
+            prefetch_ahead(rp.wrapping_add(2 * i));
             // SAFETY: i + 16 <= n: 32 bytes of `row` and 16 f32 of `x` from element i are
             // in bounds; unaligned loads.
             let (wv, xv) = unsafe {
@@ -202,9 +199,6 @@ fn lstm_cell_vectorised(gates: &[f32], c: &mut [f32], h: &mut [f32]) {
 fn gru_cell_vectorised(gi: &[f32], gh: &[f32], h: &mut [f32]) {
     gru_cell_with(gi, gh, h, sigmoid, tanh)
 }
-
-/// Prefetch distance of the weight rows, in rows.
-const PREFETCH_AHEAD: usize = 4;
 
 /// `acc + w * x`, pairwise: `vpmaddwd` then `vpaddd`.
 #[target_feature(enable = "avx512f,avx512bw")]
@@ -280,9 +274,7 @@ macro_rules! int8_dots {
                     )
                 };
                 for (a, p) in acc.iter_mut().zip(rp) {
-                    // The same columns of the next four rows (they follow these in memory): a
-                    // prefetch is only a hint and dereferences nothing, so any address will do.
-                    _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(c + PREFETCH_AHEAD * n).cast());
+                    prefetch_ahead(p.wrapping_add(c));
                     // SAFETY: as above.
                     let (w0, w1) = unsafe {
                         (

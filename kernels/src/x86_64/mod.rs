@@ -5,6 +5,26 @@ mod avx2;
 mod avx512;
 
 use crate::Kernels;
+use core::arch::x86_64::{_mm_prefetch, _MM_HINT_T0, _MM_HINT_T1};
+
+/// How far ahead of the bytes being read the weight stream is prefetched, near into the L1
+/// (T0) and far into the L2 (T1). Rows follow each other in memory, so these are distances
+/// along the matrix, whatever its row length. The far one hides DRAM latency for a model
+/// bigger than the caches (the L1's fill buffers alone cap the misses in flight); the near
+/// one, L2 latency for one that fits there. Measured on a Zen 4, K 16 / H 512 int8: near
+/// only (4 rows) 8.2-9.9 ms per frame, far only at 12 rows 5.3-5.7, at 16-64 KB 4.3-5.2; the
+/// K 4 / H 64 f16 model 0.085 ms with the near one, 0.11-0.12 with the far one only.
+const PREFETCH_NEAR: usize = 2 * 1024;
+const PREFETCH_FAR: usize = 16 * 1024;
+
+/// Prefetches the weight bytes [`PREFETCH_NEAR`] and [`PREFETCH_FAR`] after `at`. A prefetch
+/// is only a hint and dereferences nothing, so an address past the matrix's end is harmless.
+#[target_feature(enable = "sse")]
+#[inline]
+fn prefetch_ahead(at: *const u8) {
+    _mm_prefetch::<_MM_HINT_T0>(at.wrapping_add(PREFETCH_NEAR).cast());
+    _mm_prefetch::<_MM_HINT_T1>(at.wrapping_add(PREFETCH_FAR).cast());
+}
 
 /// Whether the CPU has all of the named features: detected at run time with `std`, else as
 /// compiled in (`-C target-feature` / `target-cpu`).
