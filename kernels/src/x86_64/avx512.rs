@@ -262,6 +262,9 @@ macro_rules! int8_dots {
             let xp = xq.as_ptr();
             let rp = rows.map(|r| r.as_ptr());
             let mut acc = [_mm512_setzero_si512(); 4];
+            // A second accumulator per row for the second half of each line, so that each
+            // row's two multiply-adds per step do not wait on each other.
+            let mut acc2 = [_mm512_setzero_si512(); 4];
             let mut c = 0;
             // 64 columns (one cache line of each row) per step: one prefetch per line.
             while c + 64 <= n {
@@ -273,7 +276,7 @@ macro_rules! int8_dots {
                         _mm512_loadu_si512(xp.add(c + 32).cast()),
                     )
                 };
-                for (a, p) in acc.iter_mut().zip(rp) {
+                for ((a, a2), p) in acc.iter_mut().zip(acc2.iter_mut()).zip(rp) {
                     prefetch_ahead(p.wrapping_add(c));
                     // SAFETY: as above.
                     let (w0, w1) = unsafe {
@@ -282,7 +285,8 @@ macro_rules! int8_dots {
                             _mm512_cvtepi8_epi16(_mm256_loadu_si256(p.add(c + 32).cast())),
                         )
                     };
-                    *a = $mac($mac(*a, w0, x0), w1, x1);
+                    *a = $mac(*a, w0, x0);
+                    *a2 = $mac(*a2, w1, x1);
                 }
                 c += 64;
             }
@@ -304,6 +308,8 @@ macro_rules! int8_dots {
                 }
                 c += 32;
             }
+            // Exact: i32 sums of one block cannot overflow (see INT_BLOCK).
+            let acc = core::array::from_fn(|r| _mm512_add_epi32(acc[r], acc2[r]));
             reduce4(acc)
         }
     };

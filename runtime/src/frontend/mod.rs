@@ -131,7 +131,7 @@ pub use mel::mel_filter_weight;
 use mel::{fill_filters, for_each_filter_range, MelPoints};
 use ring::{source_index, Ring};
 use stylegestures_kernels::fft::{
-    cos_at, cos_table_len, fft, fill_cos_table, power_at, real_power_in_place,
+    cos_table_len, fft, fill_cos_table, hann_window_in_place, power_at, real_power_in_place,
 };
 
 // ---------------------------------------------------------------------------------------
@@ -356,9 +356,7 @@ impl<'a> MelFrontend<'a> {
             *x = padded(k_hi + k);
         }
         // The periodic Hann window (scipy's `get_window('hann', n, fftbins=True)`).
-        for (i, x) in self.work.iter_mut().enumerate() {
-            *x *= 0.5 - 0.5 * cos_at(self.cosines, i);
-        }
+        hann_window_in_place(self.work, self.cosines);
     }
 
     /// Mel power of each band from the frame's power spectrum (in `work`), floored and logged
