@@ -76,40 +76,50 @@ fn twiddle(table: &[f32], k: usize) -> (f32, f32) {
 /// Radix-2 decimation in time, with the stages taken two at a time (one pass over the data
 /// per pair, and each twiddle looked up once per pass instead of once per butterfly). A pair
 /// does exactly the butterflies of its two radix-2 stages, with the same twiddles, so the
-/// result is the same bits as one radix-2 stage after another. With `std` on x86-64 it runs
-/// compiled for AVX2 where the CPU has it (the same arithmetic, 8 lanes at a time: 1024
-/// complex points in 5.3 us against 7.8 on a Zen 4).
+/// result is the same bits as one radix-2 stage after another. On x86-64 with AVX2 (detected
+/// with `std`, else compiled in) the passes run in their vector form ([`fft_stages`]): 1024
+/// complex points in 5.3 us against 7.8 on a Zen 4.
 pub fn fft(buf: &mut [f32], table: &[f32]) {
     #[cfg(all(target_arch = "x86_64", feature = "std"))]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, the only feature `fft_avx2` is compiled with.
         return unsafe { fft_avx2(buf, table) };
     }
-    fft_portable(buf, table)
+    fft_stages::<{ cfg!(target_feature = "avx2") }>(buf, table)
 }
 
-/// [`fft_portable`] compiled with AVX2, so that the stage pairs' lane loops use 8-wide
-/// vectors (separate multiplies and adds, never fused: the same bits as without).
+/// [`fft_stages`] in its vector form compiled with AVX2: the stage pairs' lane loops in
+/// 8-wide vectors (separate multiplies and adds, never fused: the same bits as without).
 #[cfg(all(target_arch = "x86_64", feature = "std"))]
 #[target_feature(enable = "avx2")]
 fn fft_avx2(buf: &mut [f32], table: &[f32]) {
-    fft_portable(buf, table)
+    fft_stages::<true>(buf, table)
 }
 
+/// The FFT's passes. `VECTOR`: the stage pairs run over several values of `j` at a time in
+/// split re/im lanes and the bit reversal has no branch, for a CPU with vector units; without
+/// it, one butterfly at a time and a swap only where needed, which takes fewer instructions
+/// on a scalar core (on the emulated Cortex-M4F the vector form took 1.1% more instructions
+/// per int8 frame from PCM: 2,212,804 against 2,188 K). Both do the same arithmetic, so give
+/// the same bits.
 #[inline(always)]
-fn fft_portable(buf: &mut [f32], table: &[f32]) {
+fn fft_stages<const VECTOR: bool>(buf: &mut [f32], table: &[f32]) {
     let m = buf.len() / 2;
     if m < 2 || table.len() != cos_table_len(buf.len()) {
         return;
     }
-    bit_reverse(buf, m);
+    if VECTOR {
+        bit_reverse_branch_free(buf, m);
+    } else {
+        bit_reverse(buf, m);
+    }
     let mut len = 2;
     if m.trailing_zeros() % 2 == 1 {
         radix2_stage(buf, table, len);
         len *= 2;
     }
     while 2 * len <= m {
-        radix2_stage_pair(buf, table, len);
+        radix2_stage_pair::<VECTOR>(buf, table, len);
         len *= 4;
     }
 }
@@ -140,10 +150,10 @@ fn radix2_stage(buf: &mut [f32], table: &[f32], len: usize) {
 /// block and `j < len / 2`, the four points `j`, `j + len/2`, `j + len` and `j + 3 len/2`
 /// go through their two first-stage butterflies and then their two second-stage ones.
 #[inline(always)]
-fn radix2_stage_pair(buf: &mut [f32], table: &[f32], len: usize) {
+fn radix2_stage_pair<const VECTOR: bool>(buf: &mut [f32], table: &[f32], len: usize) {
     let m = buf.len() / 2;
     let half = len / 2;
-    if half < 4 {
+    if !VECTOR || half < 4 {
         for j in 0..half {
             let w = [
                 stage_twiddle(table, m, len, j),
@@ -291,14 +301,25 @@ fn bfly(
     ((ar + tr, ai + ti), (ar - tr, ai - ti))
 }
 
-/// Puts the `m` complex points in bit-reversed order, each moved as one 8-byte pair.
-#[inline(always)]
+/// Puts the `m` complex points in bit-reversed order.
 fn bit_reverse(buf: &mut [f32], m: usize) {
     let (points, _) = buf.as_chunks_mut::<2>();
     let shift = usize::BITS - m.trailing_zeros();
     for i in 0..points.len().min(m) {
-        // Without a branch (it would be mispredicted about every other point): both points
-        // rewritten, swapped only when i < j so that each pair is swapped once.
+        let j = i.reverse_bits() >> shift;
+        if i < j {
+            points.swap(i, j);
+        }
+    }
+}
+
+/// [`bit_reverse`] without a branch (on a fast core it would be mispredicted about every
+/// other point): both points rewritten, swapped only when `i < j` so each pair is swapped once.
+#[inline(always)]
+fn bit_reverse_branch_free(buf: &mut [f32], m: usize) {
+    let (points, _) = buf.as_chunks_mut::<2>();
+    let shift = usize::BITS - m.trailing_zeros();
+    for i in 0..points.len().min(m) {
         let j = (i.reverse_bits() >> shift).min(points.len() - 1);
         let (a, b) = (points[i], points[j]);
         let swap = i < j;
@@ -385,12 +406,13 @@ mod tests {
                 *v = (state >> 8) as f32 / (1 << 23) as f32 - 1.0;
             }
             want[..n].copy_from_slice(&buf[..n]);
-            let mut portable = want;
+            let (mut scalar, mut vector) = (want, want);
             fft(&mut buf[..n], table);
-            fft_portable(&mut portable[..n], table);
+            fft_stages::<false>(&mut scalar[..n], table);
+            fft_stages::<true>(&mut vector[..n], table);
             fft_one_stage_at_a_time(&mut want[..n], table);
-            // `fft` as dispatched on this CPU, and the portable code every target can run.
-            for got in [&buf, &portable] {
+            // `fft` as dispatched on this CPU, and both forms of the passes.
+            for got in [&buf, &scalar, &vector] {
                 for (i, (a, b)) in got[..n].iter().zip(&want[..n]).enumerate() {
                     assert_eq!(a.to_bits(), b.to_bits(), "n {n} element {i}: {a} vs {b}");
                 }
