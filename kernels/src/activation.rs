@@ -21,7 +21,8 @@ const ROUND: f32 = 12_582_912.0;
 #[inline(always)]
 pub fn exp(x: f32) -> f32 {
     let x = x.clamp(-87.0, 88.0);
-    let n = (x * LOG2E + ROUND) - ROUND;
+    let shifted = x * LOG2E + ROUND;
+    let n = shifted - ROUND;
     let r = (x - n * LN2_HI) - n * LN2_LO;
     let p = 1.0
         + r * (1.0
@@ -29,8 +30,11 @@ pub fn exp(x: f32) -> f32 {
                 + r * (1.0 / 6.0
                     + r * (1.0 / 24.0
                         + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
-    // n is an integer in [-126, 127]: 2^n built from its exponent bits.
-    let two_n = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    // n is an integer in [-126, 127], and `shifted` (1.5 * 2^23 + n) holds it in its low
+    // mantissa bits: 2^n built from them, without a float-to-int cast (a saturating one,
+    // which would keep the loops that call this scalar).
+    let n_bits = shifted.to_bits().wrapping_sub(ROUND.to_bits());
+    let two_n = f32::from_bits(n_bits.wrapping_add(127) << 23);
     p * two_n
 }
 
@@ -95,5 +99,33 @@ pub(crate) fn gru_cell_with(
         let z = sigmoid(c + d);
         let n = tanh(e + r * f);
         *hj = (1.0 - z) * n + z * *hj;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 2^n from the shifted value's mantissa bits is exactly 2^n from a cast of n, over the
+    /// whole clamped range and beyond it (every 1/64 from -100 to 100, and NaN stays NaN).
+    #[test]
+    fn the_exponent_from_mantissa_bits_is_the_cast_s() {
+        let by_cast = |x: f32| {
+            let x = x.clamp(-87.0, 88.0);
+            let n = (x * LOG2E + ROUND) - ROUND;
+            let r = (x - n * LN2_HI) - n * LN2_LO;
+            let p = 1.0
+                + r * (1.0
+                    + r * (0.5
+                        + r * (1.0 / 6.0
+                            + r * (1.0 / 24.0
+                                + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
+            p * f32::from_bits(((n as i32 + 127) as u32) << 23)
+        };
+        for i in -6400..=6400 {
+            let x = i as f32 / 64.0;
+            assert_eq!(exp(x).to_bits(), by_cast(x).to_bits(), "x {x}");
+        }
+        assert!(exp(f32::NAN).is_nan());
     }
 }
