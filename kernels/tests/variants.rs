@@ -244,7 +244,8 @@ fn int8_matrix(rows: usize, cols: usize, seed: u64) -> (Vec<u8>, Vec<u8>, Vec<f3
 
 #[test]
 fn int8_every_variant_is_bit_identical_to_scalar() {
-    for rows in ROWS {
+    // 16 and 37 rows: AVX-512's groups of sixteen, then of four, then single rows.
+    for rows in ROWS.into_iter().chain([16, 37]) {
         for cols in COLS.into_iter().chain([4096, 8192 + 33]) {
             let (q, sb, s) = int8_matrix(rows, cols, 5 + cols as u64);
             let x: Vec<f32> = values(cols, 6 + rows as u64)
@@ -276,6 +277,10 @@ fn int8_every_variant_is_bit_identical_to_scalar() {
                     reference[r]
                 );
             }
+            let mut reference_acc = vec![0.25f32; rows];
+            Kernels::SCALAR
+                .matvec_i8(&q, &sb, &x, &mut scratch, &mut reference_acc, true)
+                .unwrap();
             for k in Kernels::available() {
                 let mut y = vec![0f32; rows];
                 k.matvec_i8(&q, &sb, &x, &mut scratch, &mut y, false)
@@ -284,6 +289,15 @@ fn int8_every_variant_is_bit_identical_to_scalar() {
                     y.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
                     reference.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
                     "{} int8 {rows}x{cols}",
+                    k.name()
+                );
+                let mut y = vec![0.25f32; rows];
+                k.matvec_i8(&q, &sb, &x, &mut scratch, &mut y, true)
+                    .unwrap();
+                assert_eq!(
+                    y.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    reference_acc.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    "{} int8 accumulated {rows}x{cols}",
                     k.name()
                 );
             }
