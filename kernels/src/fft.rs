@@ -44,7 +44,8 @@ pub fn hann_window_in_place(buf: &mut [f32], table: &[f32]) {
     let (q0, q1) = first.split_at_mut(q);
     let (q2, q3) = second.split_at_mut(q);
     // i in [0, q): table[i]; [q, 2q): -table[2q - i]; [2q, 3q): -table[i - 2q];
-    // [3q, 4q): table[4q - i].
+    // [3q, 4q): table[4q - i]. (At i = q, `cos_at` gives +table[q], cos(π/2) rounded, about
+    // 6e-17: 0.5 -/+ half of it is the same f32, 0.5.)
     for (x, c) in q0.iter_mut().zip(&table[..q]) {
         *x *= hann(*c);
     }
