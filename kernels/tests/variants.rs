@@ -296,7 +296,10 @@ fn int8_every_variant_is_bit_identical_to_scalar() {
                     .unwrap();
                 assert_eq!(
                     y.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                    reference_acc.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    reference_acc
+                        .iter()
+                        .map(|v| v.to_bits())
+                        .collect::<Vec<_>>(),
                     "{} int8 accumulated {rows}x{cols}",
                     k.name()
                 );

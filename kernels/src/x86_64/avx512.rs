@@ -3,7 +3,6 @@
 
 use super::prefetch_ahead;
 use crate::activation::{gru_cell_with, lstm_cell_with, sigmoid, tanh};
-use crate::scalar;
 use crate::{float_rows, int_rows4};
 use core::arch::x86_64::*;
 
@@ -20,12 +19,13 @@ fn matvec_f32_rows(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
 }
 
 pub(super) fn matvec_f16(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
-    // SAFETY: as in `matvec_f32`, the CPU has AVX-512 F.
+    // SAFETY: as in `matvec_f32`, the CPU has AVX-512 F and BW (and VL, which both variants
+    // check).
     unsafe { matvec_f16_rows(w, x, y, accumulate) }
 }
 
 /// The row loop compiled with the variant's features, so that each row's dot inlines.
-#[target_feature(enable = "avx512f")]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
 fn matvec_f16_rows(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
     float_rows(w, 2, x, y, accumulate, |r, x| dot_f16(r, x))
 }
@@ -125,23 +125,30 @@ fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
         }
         c += 64;
     }
-    while c + 16 <= n {
-        // SAFETY: c + 16 <= n, as above.
+    while c < n {
+        // The last n % 16 lanes masked off: no scalar tail.
+        let k: __mmask16 = if n - c >= 16 {
+            u16::MAX
+        } else {
+            (1u16 << (n - c)) - 1
+        };
+        // SAFETY: only the lanes of elements below n are enabled, and masked-off lanes are not
+        // read (AVX-512 fault suppression).
         let (wv, xv) = unsafe {
             (
-                _mm512_loadu_ps(rp.add(4 * c).cast()),
-                _mm512_loadu_ps(xp.add(c)),
+                _mm512_maskz_loadu_ps(k, rp.add(4 * c).cast()),
+                _mm512_maskz_loadu_ps(k, xp.add(c)),
             )
         };
         acc[0] = _mm512_fmadd_ps(wv, xv, acc[0]);
         c += 16;
     }
     let s = _mm512_add_ps(_mm512_add_ps(acc[0], acc[1]), _mm512_add_ps(acc[2], acc[3]));
-    _mm512_reduce_add_ps(s) + scalar::dot_f32(&row[4 * c..], &x[c..])
+    _mm512_reduce_add_ps(s)
 }
 
 /// `row` holds `x.len()` little-endian f16.
-#[target_feature(enable = "avx512f")]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
 #[inline]
 fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
     let n = x.len().min(row.len() / 2);
@@ -164,19 +171,27 @@ fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
         }
         c += 64;
     }
-    while c + 16 <= n {
-        // SAFETY: c + 16 <= n, as above.
+    while c < n {
+        // The last n % 16 lanes masked off: no scalar tail (its software f16 conversion cost
+        // more than the rest of a 949-column row).
+        let k: __mmask16 = if n - c >= 16 {
+            u16::MAX
+        } else {
+            (1u16 << (n - c)) - 1
+        };
+        // SAFETY: only the lanes of elements below n are enabled, and masked-off lanes are not
+        // read (AVX-512 fault suppression).
         let (wv, xv) = unsafe {
             (
-                _mm512_cvtph_ps(_mm256_loadu_si256(rp.add(2 * c).cast())),
-                _mm512_loadu_ps(xp.add(c)),
+                _mm512_cvtph_ps(_mm256_maskz_loadu_epi16(k, rp.add(2 * c).cast())),
+                _mm512_maskz_loadu_ps(k, xp.add(c)),
             )
         };
         acc[0] = _mm512_fmadd_ps(wv, xv, acc[0]);
         c += 16;
     }
     let s = _mm512_add_ps(_mm512_add_ps(acc[0], acc[1]), _mm512_add_ps(acc[2], acc[3]));
-    _mm512_reduce_add_ps(s) + scalar::dot_f16(&row[2 * c..], &x[c..])
+    _mm512_reduce_add_ps(s)
 }
 
 pub(super) fn lstm_cell(gates: &[f32], c: &mut [f32], h: &mut [f32]) {
