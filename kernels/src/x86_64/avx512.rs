@@ -3,6 +3,7 @@
 
 use super::prefetch_ahead;
 use crate::activation::{gru_cell_with, lstm_cell_with, sigmoid, tanh};
+use crate::scalar;
 use crate::{float_rows, int_rows4};
 use core::arch::x86_64::*;
 
@@ -125,26 +126,23 @@ fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
         }
         c += 64;
     }
-    while c < n {
-        // The last n % 16 lanes masked off: no scalar tail.
-        let k: __mmask16 = if n - c >= 16 {
-            u16::MAX
-        } else {
-            (1u16 << (n - c)) - 1
-        };
-        // SAFETY: only the lanes of elements below n are enabled, and masked-off lanes are not
-        // read (AVX-512 fault suppression).
+    while c + 16 <= n {
+        // SAFETY: c + 16 <= n, as above.
         let (wv, xv) = unsafe {
             (
-                _mm512_maskz_loadu_ps(k, rp.add(4 * c).cast()),
-                _mm512_maskz_loadu_ps(k, xp.add(c)),
+                _mm512_loadu_ps(rp.add(4 * c).cast()),
+                _mm512_loadu_ps(xp.add(c)),
             )
         };
         acc[0] = _mm512_fmadd_ps(wv, xv, acc[0]);
         c += 16;
     }
+    // A scalar tail, not masked lanes as in `dot_f16`: masked lanes were 5% faster on the
+    // K 4 / H 64 f32 model but change the last bits of every f32 product, and the int8 models
+    // keep one f32 tensor per step (the 1x1 map's folded inverse), whose synthesis would then differ in its last bits
+    // from what the bundled model's documented figures were measured with.
     let s = _mm512_add_ps(_mm512_add_ps(acc[0], acc[1]), _mm512_add_ps(acc[2], acc[3]));
-    _mm512_reduce_add_ps(s)
+    _mm512_reduce_add_ps(s) + scalar::dot_f32(&row[4 * c..], &x[c..])
 }
 
 /// `row` holds `x.len()` little-endian f16.
