@@ -138,9 +138,10 @@ fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
         c += 16;
     }
     // A scalar tail, not masked lanes as in `dot_f16`: masked lanes were 5% faster on the
-    // K 4 / H 64 f32 model but change the last bits of every f32 product, and the int8 models
-    // keep one f32 tensor per step (the 1x1 map's folded inverse), whose synthesis would then differ in its last bits
-    // from what the bundled model's documented figures were measured with.
+    // K 4 / H 64 f32 model but change the last bits of every f32 product, and the int8
+    // models keep one f32 tensor per step (the 1x1 map's folded inverse): the bundled
+    // model's synthesis would then differ in its last bits from what its documented figures
+    // were measured with.
     let s = _mm512_add_ps(_mm512_add_ps(acc[0], acc[1]), _mm512_add_ps(acc[2], acc[3]));
     _mm512_reduce_add_ps(s) + scalar::dot_f32(&row[4 * c..], &x[c..])
 }
