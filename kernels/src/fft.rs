@@ -78,7 +78,7 @@ fn twiddle(table: &[f32], k: usize) -> (f32, f32) {
 /// per pair, and each twiddle looked up once per pass instead of once per butterfly). A pair
 /// does exactly the butterflies of its two radix-2 stages, with the same twiddles, so the
 /// result is the same bits as one radix-2 stage after another. On x86-64 with AVX2 (detected
-/// with `std`, else compiled in) the passes run in their vector form ([`fft_stages`]): 1024
+/// with `std`, else compiled in) the passes run in their vector form (`fft_stages`): 1024
 /// complex points in 5.3 us against 7.8 on a Zen 4.
 pub fn fft(buf: &mut [f32], table: &[f32]) {
     #[cfg(all(target_arch = "x86_64", feature = "std"))]
