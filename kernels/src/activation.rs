@@ -20,6 +20,18 @@ const ROUND: f32 = 12_582_912.0;
 /// NaN.
 #[inline(always)]
 pub fn exp(x: f32) -> f32 {
+    let (shifted, p) = exp_reduced(x);
+    // n is an integer in [-126, 127], and `shifted` (1.5 * 2^23 + n) holds it in its low
+    // mantissa bits: 2^n built from them, without a float-to-int cast (a saturating one,
+    // which would keep the loops that call this scalar).
+    let n_bits = shifted.to_bits().wrapping_sub(ROUND.to_bits());
+    let two_n = f32::from_bits(n_bits.wrapping_add(127) << 23);
+    p * two_n
+}
+
+/// [`exp`]'s range reduction and polynomial: `(1.5 * 2^23 + n, p(r))` for the clamped `x`.
+#[inline(always)]
+fn exp_reduced(x: f32) -> (f32, f32) {
     let x = x.clamp(-87.0, 88.0);
     let shifted = x * LOG2E + ROUND;
     let n = shifted - ROUND;
@@ -30,12 +42,7 @@ pub fn exp(x: f32) -> f32 {
                 + r * (1.0 / 6.0
                     + r * (1.0 / 24.0
                         + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
-    // n is an integer in [-126, 127], and `shifted` (1.5 * 2^23 + n) holds it in its low
-    // mantissa bits: 2^n built from them, without a float-to-int cast (a saturating one,
-    // which would keep the loops that call this scalar).
-    let n_bits = shifted.to_bits().wrapping_sub(ROUND.to_bits());
-    let two_n = f32::from_bits(n_bits.wrapping_add(127) << 23);
-    p * two_n
+    (shifted, p)
 }
 
 /// 1 / (1 + e^-x).
@@ -111,15 +118,8 @@ mod tests {
     #[test]
     fn the_exponent_from_mantissa_bits_is_the_cast_s() {
         let by_cast = |x: f32| {
-            let x = x.clamp(-87.0, 88.0);
-            let n = (x * LOG2E + ROUND) - ROUND;
-            let r = (x - n * LN2_HI) - n * LN2_LO;
-            let p = 1.0
-                + r * (1.0
-                    + r * (0.5
-                        + r * (1.0 / 6.0
-                            + r * (1.0 / 24.0
-                                + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
+            let (shifted, p) = exp_reduced(x);
+            let n = shifted - ROUND;
             p * f32::from_bits(((n as i32 + 127) as u32) << 23)
         };
         for i in -6400..=6400 {

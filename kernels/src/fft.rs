@@ -132,6 +132,17 @@ fn stage_twiddle(table: &[f32], m: usize, len: usize, j: usize) -> (f32, f32) {
     twiddle(table, j * (2 * m / len))
 }
 
+/// The three twiddles of a stage pair's butterflies at `j` (see [`four_point`]): the first
+/// stage's, and the second stage's for `j` and `j + len / 2`.
+#[inline(always)]
+fn pair_twiddles(table: &[f32], m: usize, len: usize, j: usize) -> [(f32, f32); 3] {
+    [
+        stage_twiddle(table, m, len, j),
+        stage_twiddle(table, m, 2 * len, j),
+        stage_twiddle(table, m, 2 * len, j + len / 2),
+    ]
+}
+
 /// One radix-2 stage: blocks of `len` complex points.
 fn radix2_stage(buf: &mut [f32], table: &[f32], len: usize) {
     let m = buf.len() / 2;
@@ -156,11 +167,7 @@ fn radix2_stage_pair<const VECTOR: bool>(buf: &mut [f32], table: &[f32], len: us
     let half = len / 2;
     if !VECTOR || half < 4 {
         for j in 0..half {
-            let w = [
-                stage_twiddle(table, m, len, j),
-                stage_twiddle(table, m, 2 * len, j),
-                stage_twiddle(table, m, 2 * len, j + half),
-            ];
+            let w = pair_twiddles(table, m, len, j);
             for block in buf.chunks_exact_mut(4 * len) {
                 let (p0, p1) = (2 * j, 2 * (j + half));
                 let (p2, p3) = (p0 + 2 * len, p1 + 2 * len);
@@ -197,13 +204,7 @@ fn stage_pair_lanes<const L: usize>(buf: &mut [f32], table: &[f32], len: usize) 
     for j0 in (0..half).step_by(L) {
         let mut w = [[[0f32; L]; 2]; 3];
         for t in 0..L {
-            let j = j0 + t;
-            let ws = [
-                stage_twiddle(table, m, len, j),
-                stage_twiddle(table, m, 2 * len, j),
-                stage_twiddle(table, m, 2 * len, j + half),
-            ];
-            for (wk, (re, im)) in w.iter_mut().zip(ws) {
+            for (wk, (re, im)) in w.iter_mut().zip(pair_twiddles(table, m, len, j0 + t)) {
                 wk[0][t] = re;
                 wk[1][t] = im;
             }
