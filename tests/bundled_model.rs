@@ -117,3 +117,42 @@ fn arms_move_more_in_speech_than_in_pauses() {
         "sampled motion should move the arms more during speech (ratios {sampled:.2?})"
     );
 }
+
+/// The model starts from its data's rest pose and, after its recurrent warm-up, moves on from
+/// it no more abruptly than it moves later in the same pause: from the mean pose and zero
+/// states, the first sampled frames moved by a gesture's worth (about 30 deg summed over the
+/// arm channels, against 3-5 deg a frame later in the pause).
+#[test]
+fn synthesis_starts_at_rest_without_a_jump() {
+    let m = model(DEFAULT_MODEL).unwrap();
+    assert!(
+        m.blob().start_pose.is_some(),
+        "the bundled model records a start pose"
+    );
+    let names: Vec<&str> = m.blob().features.pose_names.split('\n').collect();
+    let arm: Vec<usize> = (0..names.len())
+        .filter(|&i| ["Arm", "Hand"].iter().any(|j| names[i].contains(j)))
+        .collect();
+    let (audio, _) = speech_with_pauses();
+    let d = m.sizes().pose;
+    let seqlen = m.sizes().seqlen;
+    let step = |f: &[f32], t: usize| -> f32 {
+        arm.iter()
+            .map(|&j| (f[(t + 1) * d + j] - f[t * d + j]).abs())
+            .sum()
+    };
+    for seed in 0..3 {
+        let p = synth_audio(&m, &audio, seed, m.default_temperature()).unwrap();
+        // The first 4 s are a pause: the first generated frames against frames 1-3.5 s.
+        let first: f32 = (seqlen - 1..seqlen + 4)
+            .map(|t| step(&p.features, t))
+            .sum::<f32>()
+            / 5.0;
+        let later: f32 = (20..70).map(|t| step(&p.features, t)).sum::<f32>() / 50.0;
+        eprintln!("seed {seed}: first frames {first:.4} rad/frame, later in the pause {later:.4}");
+        assert!(
+            first < 2.0 * later,
+            "seed {seed}: the first frames move {first:.4} a frame, the rest of the pause {later:.4}"
+        );
+    }
+}

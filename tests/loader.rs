@@ -138,11 +138,11 @@ fn payloads<'a>(b: &Blob<'a>) -> Vec<&'a [u8]> {
 }
 
 #[test]
-fn version_5_payloads_are_aligned_and_hold_the_same_tensors() {
+fn version_5_and_later_payloads_are_aligned_and_hold_the_same_tensors() {
     for quant in [Quant::F32, Quant::F16, Quant::Int8] {
         let b = import_fixture("small_lstm", quant);
         let decoded = Blob::from_bytes(&b).unwrap();
-        assert_eq!(decoded.version, 5);
+        assert_eq!(decoded.version, stylegestures_weights::FORMAT_VERSION);
         let base = b.as_ptr() as usize;
         let all = payloads(&decoded);
         assert!(all.len() > 40, "{quant:?}: {} payloads", all.len());
@@ -159,7 +159,7 @@ fn version_5_payloads_are_aligned_and_hold_the_same_tensors() {
         let old = Blob::from_bytes(&v4).unwrap();
         assert_eq!(payloads(&old), all, "{quant:?}");
         let mut same = old.clone();
-        same.version = 5;
+        same.version = stylegestures_weights::FORMAT_VERSION;
         assert_eq!(same, decoded, "{quant:?}");
         assert!(
             b.len() >= v4.len() + 64 * all.len(),
@@ -279,16 +279,18 @@ fn non_finite_weights_are_refused() {
 fn with_temperature_bytes(t: f32) -> Vec<u8> {
     // Version 2's section: the temperature (f32, 4 bytes), then the coupling scale (the
     // sigmoid: one varint byte, 0); then version 3's: no style channel (None: one byte, 0);
-    // then version 4's: no root motion (None: one byte, 0); then the CRC.
+    // then version 4's: no root motion (None: one byte, 0); then version 6's: no start pose
+    // (None: one byte, 0); then the CRC.
     let mut m = blob();
-    assert_eq!(m[m.len() - 5], 0, "the fixture has no root motion");
-    assert_eq!(m[m.len() - 6], 0, "the fixture has no style channel");
+    assert_eq!(m[m.len() - 5], 0, "the fixture has no start pose");
+    assert_eq!(m[m.len() - 6], 0, "the fixture has no root motion");
+    assert_eq!(m[m.len() - 7], 0, "the fixture has no style channel");
     assert_eq!(
-        m[m.len() - 7],
+        m[m.len() - 8],
         0,
         "the fixture's coupling scale is the sigmoid"
     );
-    let at = m.len() - 11;
+    let at = m.len() - 12;
     m[at..at + 4].copy_from_slice(&t.to_le_bytes());
     fix_crc(&mut m);
     m

@@ -30,4 +30,4 @@ pub use error::{Error, Result};
 pub use model::Model;
 pub use stylegestures_kernels::Kernels;
 pub use stylegestures_weights as weights;
-pub use synth::{PoseFrame, Synthesizer};
+pub use synth::{PoseFrame, Synthesizer, WARM_UP_FRAMES};

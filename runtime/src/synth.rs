@@ -17,9 +17,14 @@ pub struct PoseFrame<'p> {
     pub standardised: &'p [f32],
     /// The pose in feature units (exponential maps, radians): `standardised * std + mean`.
     pub features: &'p [f32],
-    /// False for the first L frames, which are the mean pose by construction.
+    /// False for the first L frames, which are the model's start pose by construction (its
+    /// data's rest pose, or the mean pose where the blob records none).
     pub generated: bool,
 }
+
+/// Frames of recurrent warm-up before the first generated frame of a model with a start pose
+/// (see `Core::warm_up`; a one-time cost of 5 frames' compute).
+pub const WARM_UP_FRAMES: usize = 5;
 
 /// The synthesis state apart from the audio front end (so both can be borrowed at once).
 struct Core<'m, 'a> {
@@ -50,6 +55,14 @@ impl<'m, 'a> Core<'m, 'a> {
     fn reset(&mut self) {
         self.rnn_state.iter_mut().for_each(|v| *v = 0.0);
         self.input.iter_mut().for_each(|v| *v = 0.0);
+        // Every past-pose slot holds the start pose: a history at rest, as the training
+        // data's own starts and pauses are (the mean pose, zeros, is rarely a pose the data
+        // holds, and the first frames moved away from it).
+        let s = self.sizes;
+        self.start_pose_into_pose();
+        for slot in self.input[s.z1..s.z1 + s.seqlen * s.pose].chunks_exact_mut(s.pose) {
+            slot.copy_from_slice(self.pose);
+        }
         self.rng = Pcg32::new(self.seed);
         self.controls_in = 0;
         self.poses_out = 0;
@@ -99,6 +112,9 @@ impl<'m, 'a> Core<'m, 'a> {
             return Ok(());
         }
         if generated {
+            if self.poses_out == s.seqlen as u64 && self.model.blob().start_pose.is_some() {
+                self.warm_up()?;
+            }
             match latent {
                 Some(l) => self.z.copy_from_slice(l),
                 None => sample_latent(
@@ -120,7 +136,7 @@ impl<'m, 'a> Core<'m, 'a> {
             let last = past.len() - s.pose;
             past[last..].copy_from_slice(self.z);
         } else {
-            self.pose.iter_mut().for_each(|v| *v = 0.0);
+            self.start_pose_into_pose();
         }
         let sc = &self.model.blob().scalers;
         for (i, (f, p)) in self.features.iter_mut().zip(self.pose.iter()).enumerate() {
@@ -134,6 +150,29 @@ impl<'m, 'a> Core<'m, 'a> {
         });
         self.poses_out += 1;
         Ok(())
+    }
+
+    /// Runs the recurrent networks [`WARM_UP_FRAMES`] times on the first frame's input (the
+    /// start pose as every past pose, the first control window) at the mode, the outputs
+    /// discarded and no latent drawn, so that the first sampled frame comes from a state as
+    /// after a resting history rather than from zeros. On the bundled model, from zero states
+    /// the first sampled frame jumped by a gesture's worth (29 deg summed over the 18 arm
+    /// channels, against 1-3 deg per frame in the data's pauses); after 5, 10 or 20 warm-up
+    /// frames by 3 deg alike.
+    fn warm_up(&mut self) -> Result<()> {
+        for _ in 0..WARM_UP_FRAMES {
+            self.z.iter_mut().for_each(|v| *v = 0.0);
+            self.reverse_flow()?;
+        }
+        Ok(())
+    }
+
+    /// `pose` := the blob's start pose (validated to be `[D]` f32), zeros without one.
+    fn start_pose_into_pose(&mut self) {
+        let start = self.model.blob().start_pose.as_ref();
+        for (i, p) in self.pose.iter_mut().enumerate() {
+            *p = start.map_or(0.0, |t| vector_at(t, i));
+        }
     }
 
     fn reverse_flow(&mut self) -> Result<()> {
@@ -163,7 +202,7 @@ impl<'m, 'a> Core<'m, 'a> {
 /// Feed either standardised control frames ([`push_control`](Self::push_control)) or PCM
 /// audio at the model's sample rate ([`push_pcm`](Self::push_pcm)), then call
 /// [`finish`](Self::finish): the output has exactly one pose per control frame, the first L
-/// of them the mean pose.
+/// of them the model's start pose (see [`PoseFrame::generated`]).
 pub struct Synthesizer<'m, 'a> {
     core: Core<'m, 'a>,
     frontend: MelFrontend<'a>,
@@ -295,7 +334,8 @@ impl<'m, 'a> Synthesizer<'m, 'a> {
         Ok(self.core.model.mel_config().n_mels)
     }
 
-    /// Starts over: zero RNN states and windows, the PRNG re-seeded with the same seed.
+    /// Starts over: zero RNN states and control window, the past poses at the start pose, the
+    /// PRNG re-seeded with the same seed.
     pub fn reset(&mut self) {
         self.core.reset();
         self.frontend.reset();

@@ -34,6 +34,9 @@ pub struct BlobMeta {
     /// How a full-body pose carries the root's travel ([`sw::RootMotion`]); `None` for
     /// hip-centric poses.
     pub root: Option<sw::RootMotion>,
+    /// The standardised pose synthesis starts from ([`sw::Blob::start_pose`]); `None`: the
+    /// mean pose.
+    pub start_pose: Option<Vec<f32>>,
 }
 
 /// The BVH skeleton a blob carries (see [`sw::Skeleton`]).
@@ -77,6 +80,7 @@ impl BlobMeta {
             default_temperature: sw::SynthesisDefaults::default().temperature,
             style: None,
             root: None,
+            start_pose: None,
         }
     }
 
@@ -225,6 +229,7 @@ pub fn build_blob(p: &FlowParams, meta: &BlobMeta, quant: Quant) -> Result<Vec<u
         Some(sk) => Some((vec(&sk.constant_frame)?, sk.pose_joints.join("\n"))),
         None => None,
     };
+    let start_owned = meta.start_pose.as_deref().map(vec).transpose()?;
     let mut blob_steps = heapless::Vec::<sw::Step<'_>, { sw::MAX_STEPS }>::new();
     for st in &steps {
         let mut layers = heapless::Vec::new();
@@ -306,6 +311,7 @@ pub fn build_blob(p: &FlowParams, meta: &BlobMeta, quant: Quant) -> Result<Vec<u
         coupling: p.coupling,
         style: meta.style,
         root: meta.root,
+        start_pose: start_owned.as_ref().map(|t| t.view()),
     };
     Ok(blob.to_vec()?)
 }

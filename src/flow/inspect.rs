@@ -45,6 +45,11 @@ pub fn describe(model: &Model<'_>) -> serde_json::Value {
         "weights_bytes": model.weight_bytes(),
         "arena_bytes": model.arena_len() * 4,
         "default_temperature": model.default_temperature(),
+        "start_pose": if b.start_pose.is_some() {
+            "recorded (the training data's rest pose: the first frames and the past poses start there)"
+        } else {
+            "none (the mean pose, as the reference code starts)"
+        },
         "coupling_scale": match b.coupling {
             stylegestures_weights::CouplingScale::Sigmoid => "sigmoid(h + 2) + 1e-6 (the reference's)".to_string(),
             stylegestures_weights::CouplingScale::Exp { bound } => format!("exp({bound} tanh(h / {bound}))"),
@@ -115,6 +120,7 @@ pub fn describe_text(model: &Model<'_>) -> String {
         "arena_bytes",
         "default_temperature",
         "coupling_scale",
+        "start_pose",
     ] {
         line(&mut out, k, &v[k]);
     }

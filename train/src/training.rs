@@ -1,7 +1,7 @@
 //! Glue between the dataset, the training loop and the blob: `train`, `export`, and the
 //! samples written during training.
 
-use crate::dataset::{Dataset, DatasetConfig};
+use crate::dataset::{Dataset, DatasetConfig, Sequence};
 use crate::train::{self, BatchSource, TrainBatch, TrainConfig, TrainSummary};
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
@@ -90,27 +90,75 @@ pub struct RunData {
     /// The style channel's training quantiles (0%, 5%, ..., 100%), with `dataset.style`.
     #[serde(default)]
     pub style_quantiles: Option<Vec<f32>>,
+    /// The standardised rest pose synthesis starts from (see [`rest_pose`]); runs from before
+    /// 2026-12-21 lack it, and `export` then computes it from the run's data.
+    #[serde(default)]
+    pub rest_pose: Option<Vec<f32>>,
+}
+
+/// The quietest 5% of training frames (at least one), quietest by the mel bands (a style
+/// channel, last, does not count; synthesis sets it), as (sequence, frame) pairs.
+fn quietest_frames(ds: &Dataset) -> Vec<(&Sequence, usize)> {
+    let c = ds.control_dim();
+    let bands = c - usize::from(ds.config.style.is_some());
+    let loudness = |s: &Sequence, f: usize| s.control[f * c..f * c + bands].iter().sum::<f32>();
+    let mut frames: Vec<(&Sequence, usize)> = ds
+        .train
+        .iter()
+        .flat_map(|s| (0..s.frames).map(move |f| (s, f)))
+        .collect();
+    frames.sort_by(|a, b| loudness(a.0, a.1).total_cmp(&loudness(b.0, b.1)));
+    let n = (frames.len() / 20).max(1);
+    frames.truncate(n);
+    frames
+}
+
+/// The mean of `width` features per frame of `rows(sequence)` over `frames` (zeros if none).
+fn mean_over(
+    frames: &[(&Sequence, usize)],
+    width: usize,
+    rows: impl Fn(&Sequence) -> &[f32],
+) -> Vec<f32> {
+    // f32 sums in frame order: the silence frames of earlier runs, to the bit.
+    let mut sum = vec![0f32; width];
+    for &(s, f) in frames {
+        for (acc, v) in sum.iter_mut().zip(&rows(s)[f * width..(f + 1) * width]) {
+            *acc += *v;
+        }
+    }
+    let n = frames.len().max(1) as f32;
+    sum.into_iter().map(|v| v / n).collect()
 }
 
 /// The standardised control of silence: the mean of the quietest 5% of training frames
-/// (real and demo recordings have a noise floor, so digital silence would be out of range),
-/// quietest by the mel bands (a style channel, last, does not count; synthesis sets it).
+/// (real and demo recordings have a noise floor, so digital silence would be out of range).
 fn silence_frame(ds: &Dataset) -> Vec<f32> {
-    let c = ds.control_dim();
+    mean_over(&quietest_frames(ds), ds.control_dim(), |s| &s.control)
+}
+
+/// The standardised rest pose: per channel, the median pose of each training file's quietest
+/// 5% of frames (quietest by the mel bands, as for [`silence_frame`], but within each file:
+/// noise floors differ from file to file, and the quietest frames of the whole set include
+/// word gaps of quiet files with the hands still raised). Synthesis starts from it
+/// (`Blob::start_pose`): from the mean pose, which holds the arms half raised, the first
+/// frames of every synthesis moved as much as a gesture.
+fn rest_pose(ds: &Dataset) -> Vec<f32> {
+    let (c, d) = (ds.control_dim(), ds.pose_dim());
     let bands = c - usize::from(ds.config.style.is_some());
-    let mut frames: Vec<&[f32]> = ds
-        .train
-        .iter()
-        .flat_map(|s| s.control.chunks_exact(c))
-        .collect();
-    if frames.is_empty() {
-        return vec![0.0; c];
+    let mut quiet: Vec<(&Sequence, usize)> = Vec::new();
+    for s in &ds.train {
+        let loudness = |f: usize| s.control[f * c..f * c + bands].iter().sum::<f32>();
+        let mut frames: Vec<usize> = (0..s.frames).collect();
+        frames.sort_by(|a, b| loudness(*a).total_cmp(&loudness(*b)));
+        frames.truncate((s.frames / 20).max(1).min(s.frames));
+        quiet.extend(frames.into_iter().map(|f| (s, f)));
     }
-    let loudness = |f: &[f32]| f[..bands].iter().sum::<f32>();
-    frames.sort_by(|a, b| loudness(a).total_cmp(&loudness(b)));
-    let n = (frames.len() / 20).max(1);
-    (0..c)
-        .map(|j| frames[..n].iter().map(|f| f[j]).sum::<f32>() / n as f32)
+    (0..d)
+        .map(|j| {
+            let mut v: Vec<f32> = quiet.iter().map(|(s, f)| s.pose[f * d + j]).collect();
+            v.sort_by(f32::total_cmp);
+            v.get(v.len() / 2).copied().unwrap_or(0.0)
+        })
         .collect()
 }
 
@@ -133,6 +181,7 @@ impl RunData {
                 .collect(),
             zero_control,
             style_quantiles: ds.style_quantiles.map(|q| q.to_vec()),
+            rest_pose: Some(rest_pose(ds)),
         }
     }
 
@@ -192,6 +241,7 @@ impl RunData {
             });
         }
         meta.root = self.root_motion()?;
+        meta.start_pose = self.rest_pose.clone();
         if let Some(style) = self.dataset.style {
             let quantiles = match &self.style_quantiles {
                 Some(q) => Some(
@@ -371,10 +421,34 @@ fn run_folder_of(path: &Path) -> PathBuf {
 /// default synthesis temperature `temperature`.
 pub fn export_run(run_dir: &Path, quant: Quant, temperature: f32) -> Result<Vec<u8>> {
     let (params, _cfg) = train::load_run_params(run_dir)?;
-    let run_data = RunData::load(&run_folder_of(run_dir))?;
+    let mut run_data = RunData::load(&run_folder_of(run_dir))?;
+    if run_data.rest_pose.is_none() {
+        // A run from before the rest pose was recorded: take it from the run's data.
+        match rest_pose_of_run_data(&run_data) {
+            Ok(rest) => run_data.rest_pose = Some(rest),
+            Err(e) => eprintln!(
+                "warning: {}: no rest pose recorded and none computed ({e:#}); the model will \
+                 start from the mean pose",
+                run_dir.display()
+            ),
+        }
+    }
     let mut meta = run_data.blob_meta(&params)?;
     meta.default_temperature = temperature;
     build_blob(&params, &meta, quant)
+}
+
+/// [`rest_pose`] of the data a run was trained on (its `data_dir`, which must still hold the
+/// same data: the scalers are compared).
+fn rest_pose_of_run_data(run: &RunData) -> Result<Vec<f32>> {
+    let ds = Dataset::load(&run.data_dir, &run.dataset)?;
+    if ds.scalers != run.scalers {
+        bail!(
+            "{}: not the data this run was trained on (different scalers)",
+            run.data_dir.display()
+        );
+    }
+    Ok(rest_pose(&ds))
 }
 
 /// Seconds per training step of the original PyTorch code (K 4, H 64, batch 80 x 95 frames,

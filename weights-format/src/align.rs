@@ -62,6 +62,9 @@ fn for_each_payload<'a>(
     if let Some(sk) = &mut blob.skeleton {
         tensor(&mut sk.constant_frame)?;
     }
+    if let Some(start) = &mut blob.start_pose {
+        tensor(start)?;
+    }
     Ok(())
 }
 

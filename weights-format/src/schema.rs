@@ -4,7 +4,7 @@
 //! appends [`SynthesisDefaults`] and the [`CouplingScale`]; version 3 the optional
 //! [`StyleChannel`]; version 4 the optional [`RootMotion`]. Version 5 adds no section: it
 //! stores every tensor payload aligned to [`PAYLOAD_ALIGN`](crate::PAYLOAD_ALIGN) bytes
-//! (`align.rs`).
+//! (`align.rs`). Version 6 appends the optional start pose ([`Blob::start_pose`]).
 
 use crate::{crc32, Error, Result, Tensor};
 use serde::{Deserialize, Serialize};
@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 /// First four bytes of every blob.
 pub const MAGIC: [u8; 4] = *b"SGW\x01";
 /// The format version this build writes; it reads this one and every older one.
-pub const FORMAT_VERSION: u16 = 5;
+pub const FORMAT_VERSION: u16 = 6;
 /// The oldest format version this build reads.
 pub const OLDEST_FORMAT_VERSION: u16 = 1;
 /// Most flow steps a blob may hold (the GENEA entry has 16).
@@ -302,6 +302,12 @@ pub struct Blob<'a> {
     /// Version 4's section: the root's travel, for full-body poses.
     #[serde(skip)]
     pub root: Option<RootMotion>,
+    /// Version 6's section: the standardised pose `[D]` synthesis starts from (the past-pose
+    /// window before the first generated frame, and the first L output frames). A trained
+    /// model records its data's rest pose here; `None` (imported and older blobs) starts
+    /// from the mean pose, zeros, as the reference code's zero-filled history does.
+    #[serde(skip)]
+    pub start_pose: Option<Tensor<'a>>,
 }
 
 impl<'a> Blob<'a> {
@@ -362,6 +368,12 @@ impl<'a> Blob<'a> {
             blob.root = root;
             rest = after;
         }
+        if blob.version >= 6 {
+            let (start, after) =
+                postcard::take_from_bytes::<Option<Tensor<'a>>>(rest).map_err(|_| Error::Decode)?;
+            blob.start_pose = start;
+            rest = after;
+        }
         if !rest.is_empty() {
             return Err(Error::TrailingBytes);
         }
@@ -401,6 +413,10 @@ impl<'a> Blob<'a> {
         }
         if self.version >= 4 {
             let section = postcard::to_allocvec(&self.root).map_err(|_| Error::Encode)?;
+            out.extend_from_slice(&section);
+        }
+        if self.version >= 6 {
+            let section = postcard::to_allocvec(&self.start_pose).map_err(|_| Error::Encode)?;
             out.extend_from_slice(&section);
         }
         Ok(out)

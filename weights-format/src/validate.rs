@@ -263,6 +263,15 @@ impl Blob<'_> {
         finite(&sc.pose_mean, "pose_mean holds NaN or infinity")?;
         finite(&sc.control_mean, "control_mean holds NaN or infinity")?;
         finite(&sc.silence, "the silence frame holds NaN or infinity")?;
+        if let Some(start) = &self.start_pose {
+            if self.version < 6 {
+                return Err(Error::BadTensor(
+                    "a blob before version 6 cannot hold a start pose",
+                ));
+            }
+            vector(start, s.pose, "start_pose must be [D]")?;
+            finite(start, "the start pose holds NaN or infinity")?;
+        }
         if self.steps.len() != s.steps {
             return Err(Error::BadDimensions(
                 "number of steps differs from flow_steps",
