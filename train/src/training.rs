@@ -72,6 +72,20 @@ impl BatchSource for DatasetSource<'_> {
     fn pose_step_std(&self) -> Vec<f32> {
         self.dataset.pose_step_std()
     }
+    fn noise_floor(&self) -> Option<train::NoiseFloor> {
+        let speech = self.speech_channels();
+        if speech == 0 {
+            return None;
+        }
+        let sc = &self.dataset.scalers;
+        let silence = silence_frame(self.dataset);
+        let raw = |c: usize| silence[c] * sc.control_std[c] + sc.control_mean[c];
+        Some(train::NoiseFloor {
+            mean: sc.control_mean[..speech].to_vec(),
+            std: sc.control_std[..speech].to_vec(),
+            silence: (0..speech).map(raw).collect(),
+        })
+    }
 }
 
 /// What a run needs besides its checkpoint to become a blob: written to `RUN/data.json`.

@@ -102,6 +102,13 @@ pub struct TrainConfig {
     /// regulariser of the many speech weights: without it a small model fits its training
     /// speech far better than new speech of the same kind (train/tests/coupling.rs).
     pub control_noise: f64,
+    /// Room-noise augmentation of the speech inputs in training (never in validation or
+    /// synthesis, nor in a `--zero-control` run): each training window's noise floor is raised
+    /// by a random `U(0, noise_floor_db)` dB, adding in power the data's silence spectrum
+    /// (the quietest training frames) that many dB louder to every frame of the window. 0
+    /// (default, as the reference): none. Teaches a model that a louder room is still a pause:
+    /// without it the bundled model moved in pauses in proportion to its files' noise floor.
+    pub noise_floor_db: f64,
     // optimisation
     /// Total optimisation steps.
     pub steps: u64,
@@ -174,6 +181,7 @@ impl Default for TrainConfig {
             pose_noise: 0.0,
             pose_offset_noise: 0.0,
             control_noise: 0.0,
+            noise_floor_db: 0.0,
             steps: 80_000,
             lr: 1.5e-3,
             warmup: 3000,
@@ -377,6 +385,10 @@ impl TrainConfig {
         anyhow::ensure!(
             (0.0..=10.0).contains(&self.control_noise),
             "control_noise must be in [0, 10] (times each channel's std)"
+        );
+        anyhow::ensure!(
+            (0.0..=40.0).contains(&self.noise_floor_db),
+            "noise_floor_db must be in [0, 40] (dB)"
         );
         anyhow::ensure!(self.lr_floor >= 0.0, "lr_floor must not be negative");
         anyhow::ensure!(self.eps > 0.0, "eps must be positive");

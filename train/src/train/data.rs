@@ -82,6 +82,60 @@ pub trait BatchSource: Sync {
     fn speech_channels(&self) -> usize {
         self.control_dim()
     }
+    /// The speech channels' log-mel units and silence, for [`apply_noise_floor`]; `None`
+    /// where they are not log-mel bands (random data) or are zeroed.
+    fn noise_floor(&self) -> Option<NoiseFloor> {
+        None
+    }
+}
+
+/// The log-mel units of a source's speech channels (the first `mean.len()` of each control
+/// frame): a batch value `v` is the natural-log mel power `v * std + mean`, and `silence` is
+/// the data's silence frame (its quietest frames) in those log units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NoiseFloor {
+    pub mean: Vec<f32>,
+    pub std: Vec<f32>,
+    pub silence: Vec<f32>,
+}
+
+/// Raises the noise floor of each window's speech channels by `U(0, max_db)` dB, one draw per
+/// item (no draws when `max_db` is 0): the silence spectrum that many dB louder is added in
+/// power to every control frame of the window, `ln(e^x + e^(silence + g))` in the features'
+/// natural-log units. Frames well above the floor (speech) barely change; pauses become the
+/// pauses of a louder room.
+pub fn apply_noise_floor(
+    b: &mut TrainBatch,
+    seqlen: usize,
+    control_dim: usize,
+    floor: &NoiseFloor,
+    max_db: f64,
+    rng: &mut Pcg32,
+) {
+    let speech = floor.mean.len().min(floor.std.len()).min(floor.silence.len());
+    if max_db <= 0.0 || speech == 0 || control_dim == 0 {
+        return;
+    }
+    let first = seqlen * b.pose_dim;
+    let t = b.frames;
+    for item in 0..b.batch {
+        // dB of power to natural-log units: ln(10) / 10 per dB.
+        let raise = (rng.uniform() as f64 * max_db * std::f64::consts::LN_10 / 10.0) as f32;
+        for row in first..b.cond_dim {
+            let c = (row - first) % control_dim;
+            if c >= speech {
+                continue;
+            }
+            let (mean, sd) = (floor.mean[c], floor.std[c]);
+            let noise = floor.silence[c] + raise;
+            let at = (item * b.cond_dim + row) * t;
+            for v in &mut b.cond[at..at + t] {
+                let x = *v * sd + mean;
+                let (hi, lo) = if x > noise { (x, noise) } else { (noise, x) };
+                *v = (hi + (lo - hi).exp().ln_1p() - mean) / sd;
+            }
+        }
+    }
 }
 
 /// Adds `k * step_std[c] * N(0, 1)` to every past-pose value of `cond` (channel `c` of each
@@ -375,5 +429,55 @@ mod tests {
         apply_pose_offset_noise(&mut same, seqlen, 0.0, &mut quiet);
         assert_eq!(same.cond, clean.cond);
         assert_eq!(quiet.to_state(), Pcg32::new(3).to_state());
+    }
+
+    #[test]
+    fn noise_floor_adds_room_noise_to_the_speech_channels_only() {
+        // Two control channels, one of them speech: log power x = 2 v - 10, silence at -12.
+        let floor = NoiseFloor {
+            mean: vec![-10.0],
+            std: vec![2.0],
+            silence: vec![-12.0],
+        };
+        let mut clean = batch(&mut Pcg32::new(1));
+        // A pause at the silence level in frame 0 of every row, loud speech in frame 1.
+        let t = clean.frames;
+        for item in 0..clean.batch {
+            for row in 0..clean.cond_dim {
+                let at = (item * clean.cond_dim + row) * t;
+                clean.cond[at] = -1.0; // x = -12
+                clean.cond[at + 1] = 4.0; // x = -2, 10 nats (43 dB) above the floor
+            }
+        }
+        let mut same = clean.clone();
+        let mut quiet = Pcg32::new(3);
+        apply_noise_floor(&mut same, 2, 2, &floor, 0.0, &mut quiet);
+        assert_eq!(same.cond, clean.cond);
+        assert_eq!(quiet.next_u32(), Pcg32::new(3).next_u32(), "no draws at 0 dB");
+
+        let mut noisy = clean.clone();
+        let max_db = 12.0;
+        apply_noise_floor(&mut noisy, 2, 2, &floor, max_db, &mut Pcg32::new(3));
+        assert_eq!(noisy.x, clean.x, "the target is untouched");
+        let mut draws = Pcg32::new(3);
+        for item in 0..clean.batch {
+            let raise = draws.uniform() as f64 * max_db * std::f64::consts::LN_10 / 10.0;
+            for row in 0..clean.cond_dim {
+                let at = (item * clean.cond_dim + row) * t;
+                let (a, b) = (&clean.cond[at..at + t], &noisy.cond[at..at + t]);
+                if row < 2 * 3 || (row - 6) % 2 == 1 {
+                    assert_eq!(a, b, "row {row}: past poses and the non-speech channel stay");
+                    continue;
+                }
+                // The pause: ln(e^-12 + e^(-12 + raise)), in standardised units.
+                let pause = ((-12f64).exp() + (-12.0 + raise).exp()).ln();
+                let want = (pause + 10.0) / 2.0;
+                assert!((b[0] as f64 - want).abs() < 1e-5, "row {row}: {} want {want}", b[0]);
+                // Speech 10 nats above: moves by at most e^(raise - 10) nats.
+                assert!(((b[1] - a[1]) as f64) < 0.5 * (raise - 10.0).exp() + 1e-6);
+                // Adding power never lowers a band.
+                assert!(a.iter().zip(b).all(|(x, y)| y >= x), "row {row}");
+            }
+        }
     }
 }

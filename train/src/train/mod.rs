@@ -24,8 +24,9 @@ mod step;
 
 pub use config::{Cell, PriorKind, TrainConfig, TrainDevice};
 pub use data::{
-    apply_control_noise, apply_pose_dropout, apply_pose_noise, apply_pose_offset_noise,
-    mask_validation_batches, BatchSource, RandomSource, TrainBatch, VALIDATION_MASK_SEED,
+    apply_control_noise, apply_noise_floor, apply_pose_dropout, apply_pose_noise,
+    apply_pose_offset_noise, mask_validation_batches, BatchSource, NoiseFloor, RandomSource,
+    TrainBatch, VALIDATION_MASK_SEED,
 };
 #[cfg(feature = "trainer")]
 pub use model::TrainFlow;

@@ -16,8 +16,8 @@ use super::checkpoint::{
 };
 use super::config::{TrainConfig, TrainDevice};
 use super::data::{
-    apply_control_noise, apply_pose_dropout, apply_pose_noise, apply_pose_offset_noise,
-    mask_validation_batches, BatchSource, RandomSource, TrainBatch, VALIDATION_MASK_SEED,
+    apply_control_noise, apply_noise_floor, apply_pose_dropout, apply_pose_noise,
+    apply_pose_offset_noise, mask_validation_batches, BatchSource, RandomSource, TrainBatch, VALIDATION_MASK_SEED,
 };
 use super::init::init_params;
 use super::model::{read, TrainFlow};
@@ -292,6 +292,11 @@ fn train_here(
     let mut window_t = Instant::now();
     let mut window_steps = 0u64;
     let mut last_rate = 0.0;
+    let noise_floor = if cfg.noise_floor_db > 0.0 {
+        source.noise_floor()
+    } else {
+        None
+    };
     while step < cfg.steps {
         let mut batch = source.train_batch(&mut rng, cfg.batch_size);
         apply_pose_dropout(&mut batch, cfg.seqlen, cfg.pose_dropout, &mut rng);
@@ -300,6 +305,16 @@ fn train_here(
         // The control the model sees has standard deviation `control_gain` (folded into the
         // scalers), so the noise is in units of each channel's std.
         let control_noise = cfg.control_noise * cfg.control_gain;
+        if let Some(floor) = &noise_floor {
+            apply_noise_floor(
+                &mut batch,
+                cfg.seqlen,
+                source.control_dim(),
+                floor,
+                cfg.noise_floor_db,
+                &mut rng,
+            );
+        }
         apply_control_noise(
             &mut batch,
             cfg.seqlen,
