@@ -539,7 +539,9 @@ fn upgrade_rewrites_an_old_blob_with_the_same_motion() {
     let mut blob =
         stylegestures_weights::Blob::from_bytes(stylegestures::flow::synthesis::DEFAULT_MODEL)
             .unwrap();
+    // Format 4 has no start pose (version 6's section).
     blob.version = 4;
+    blob.start_pose = None;
     let old = tmp.path().join("old.sgw");
     std::fs::write(&old, blob.to_vec().unwrap()).unwrap();
     let new = tmp.path().join("new.sgw");

@@ -91,7 +91,7 @@ fn seeds() -> Vec<(&'static str, Vec<u8>)> {
         })
         .collect();
     // A full-body model: one joint (the root) and the root's six travel features (blob
-    // format 4's root motion), with its skeleton.
+    // format 4's root motion), with its skeleton and a start pose.
     let flow = tiny_flow(CellType::Lstm, Prior::Normal, CouplingScale::Sigmoid, 9);
     let mut meta = BlobMeta::stylegestures_default(16000, PadMode::Constant, 9, 27);
     meta.notes = "fuzz seed (tests/fuzz_seeds.rs)".into();
@@ -109,6 +109,8 @@ fn seeds() -> Vec<(&'static str, Vec<u8>)> {
         offset: 3,
         velocity: 6,
     });
+    // And a start pose (format 6's section), so the fuzzer mutates one.
+    meta.start_pose = Some((0..9).map(|i| 0.1 * i as f32 - 0.4).collect());
     out.push((
         "tiny_full_body_int8.sgw",
         build_blob(&flow, &meta, Quant::Int8).unwrap(),
