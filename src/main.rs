@@ -147,11 +147,16 @@ enum Command {
         pad: Pad,
     },
     /// Rewrite a weight blob of an older format version in today's (the same weights; format 5
-    /// stores every tensor 64-byte aligned, so kernels read it in place).
+    /// stores every tensor 64-byte aligned, so kernels read it in place; format 6 may record
+    /// the rest pose synthesis starts from).
     Upgrade {
         model: PathBuf,
         #[arg(short, long)]
         output: PathBuf,
+        /// Take the start pose (the training data's rest pose) from this blob, which must have
+        /// the same pose features and pose scalers: a model trained on the same data.
+        #[arg(long, value_name = "MODEL.sgw")]
+        start_pose_from: Option<PathBuf>,
     },
     /// Describe a weight blob: dimensions, features, scalers, skeleton, sizes.
     Inspect {
@@ -528,10 +533,22 @@ fn run(cli: Cli) -> Result<()> {
                 out!("\n{}", evaluate::summary_text(&results).trim_end());
             }
         }
-        Command::Upgrade { model, output } => {
+        Command::Upgrade {
+            model,
+            output,
+            start_pose_from,
+        } => {
             let bytes = synthesis::load_model_bytes(Some(&model))?;
-            let (old, blob) =
-                synthesis::upgraded(&bytes).with_context(|| format!("{}", model.display()))?;
+            let donor = match &start_pose_from {
+                Some(p) => Some(synthesis::load_model_bytes(Some(p))?),
+                None => None,
+            };
+            let (old, blob) = synthesis::upgraded(&bytes, donor.as_deref()).with_context(|| {
+                match &start_pose_from {
+                    Some(p) => format!("{} (start pose from {})", model.display(), p.display()),
+                    None => model.display().to_string(),
+                }
+            })?;
             fsutil::write_atomic(&output, &blob)?;
             out!(
                 "{}: format {old} -> {} ({} -> {} bytes)",

@@ -591,3 +591,61 @@ fn upgrade_rewrites_an_old_blob_with_the_same_motion() {
     );
     assert!(!tmp.path().join("x.sgw").exists());
 }
+
+/// `upgrade --start-pose-from` records another blob's start pose, only from a model with the
+/// same pose features and scalers; the weights and everything else stay.
+#[test]
+fn upgrade_takes_a_start_pose_only_from_a_model_of_the_same_data() {
+    let tmp = tempfile::tempdir().unwrap();
+    let default = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/default.sgw");
+    let mut plain =
+        stylegestures_weights::Blob::from_bytes(stylegestures::flow::synthesis::DEFAULT_MODEL)
+            .unwrap();
+    plain.start_pose = None;
+    let old = tmp.path().join("plain.sgw");
+    std::fs::write(&old, plain.to_vec().unwrap()).unwrap();
+    let new = tmp.path().join("started.sgw");
+    run_ok(
+        exe()
+            .arg("upgrade")
+            .arg(&old)
+            .arg("-o")
+            .arg(&new)
+            .arg("--start-pose-from")
+            .arg(&default),
+    );
+    let bytes = std::fs::read(&new).unwrap();
+    assert_eq!(
+        bytes,
+        stylegestures::flow::synthesis::DEFAULT_MODEL,
+        "the bundled model again, bit for bit"
+    );
+    let text = run_ok(exe().arg("inspect").arg(&new));
+    assert!(text.contains("start_pose               recorded"), "{text}");
+
+    // Another model's scalers: refused, naming both files, and nothing written.
+    let fixture = tmp.path().join("fixture.sgw");
+    std::fs::write(
+        &fixture,
+        import_fixture("small_lstm", stylegestures::flow::export::Quant::F32),
+    )
+    .unwrap();
+    let out = exe()
+        .arg("upgrade")
+        .arg(&fixture)
+        .arg("-o")
+        .arg(tmp.path().join("x.sgw"))
+        .arg("--start-pose-from")
+        .arg(&default)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success()
+            && err.contains("fixture.sgw")
+            && err.contains("default.sgw")
+            && err.contains("other pose features or pose scalers"),
+        "{err}"
+    );
+    assert!(!tmp.path().join("x.sgw").exists());
+}

@@ -27,13 +27,36 @@ pub fn load_model_bytes(path: Option<&Path>) -> Result<AlignedBytes> {
 }
 
 /// `bytes` (a valid blob of any version this build reads) re-encoded in today's format, the
-/// same weights and settings; with the version it had.
-pub fn upgraded(bytes: &[u8]) -> Result<(u16, Vec<u8>)> {
-    let mut blob =
-        stylegestures_weights::Blob::from_bytes(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
+/// same weights and settings; with the version it had. With `start_pose_from` (another valid
+/// blob), its start pose is recorded instead of the blob's own: only where both have the same
+/// pose features and pose scalers to the bit (models trained on the same data), since a
+/// standardised pose means nothing under other scalers.
+pub fn upgraded(bytes: &[u8], start_pose_from: Option<&[u8]>) -> Result<(u16, Vec<u8>)> {
+    use stylegestures_weights::Blob;
+    let err = |e: stylegestures_weights::Error| anyhow::anyhow!("{e}");
+    let mut blob = Blob::from_bytes(bytes).map_err(err)?;
+    let donor = start_pose_from
+        .map(Blob::from_bytes)
+        .transpose()
+        .map_err(err)?;
     let old = blob.version;
     blob.version = stylegestures_weights::FORMAT_VERSION;
-    Ok((old, blob.to_vec().map_err(|e| anyhow::anyhow!("{e}"))?))
+    if let Some(donor) = &donor {
+        let (a, b) = (&blob.scalers, &donor.scalers);
+        let same = blob.features.pose_names == donor.features.pose_names
+            && a.pose_mean == b.pose_mean
+            && a.pose_std == b.pose_std;
+        anyhow::ensure!(
+            same,
+            "the start pose's model has other pose features or pose scalers (not trained on the same data)"
+        );
+        blob.start_pose = Some(donor.start_pose.ok_or_else(|| {
+            anyhow::anyhow!(
+                "the start pose's model records none (format 6 blobs of trained models do)"
+            )
+        })?);
+    }
+    Ok((old, blob.to_vec().map_err(err)?))
 }
 
 /// Parses model bytes that [`load_model_bytes`] already checked.

@@ -112,7 +112,11 @@ pub fn apply_noise_floor(
     max_db: f64,
     rng: &mut Pcg32,
 ) {
-    let speech = floor.mean.len().min(floor.std.len()).min(floor.silence.len());
+    let speech = floor
+        .mean
+        .len()
+        .min(floor.std.len())
+        .min(floor.silence.len());
     if max_db <= 0.0 || speech == 0 || control_dim == 0 {
         return;
     }
@@ -453,7 +457,11 @@ mod tests {
         let mut quiet = Pcg32::new(3);
         apply_noise_floor(&mut same, 2, 2, &floor, 0.0, &mut quiet);
         assert_eq!(same.cond, clean.cond);
-        assert_eq!(quiet.next_u32(), Pcg32::new(3).next_u32(), "no draws at 0 dB");
+        assert_eq!(
+            quiet.next_u32(),
+            Pcg32::new(3).next_u32(),
+            "no draws at 0 dB"
+        );
 
         let mut noisy = clean.clone();
         let max_db = 12.0;
@@ -466,13 +474,20 @@ mod tests {
                 let at = (item * clean.cond_dim + row) * t;
                 let (a, b) = (&clean.cond[at..at + t], &noisy.cond[at..at + t]);
                 if row < 2 * 3 || (row - 6) % 2 == 1 {
-                    assert_eq!(a, b, "row {row}: past poses and the non-speech channel stay");
+                    assert_eq!(
+                        a, b,
+                        "row {row}: past poses and the non-speech channel stay"
+                    );
                     continue;
                 }
                 // The pause: ln(e^-12 + e^(-12 + raise)), in standardised units.
                 let pause = ((-12f64).exp() + (-12.0 + raise).exp()).ln();
                 let want = (pause + 10.0) / 2.0;
-                assert!((b[0] as f64 - want).abs() < 1e-5, "row {row}: {} want {want}", b[0]);
+                assert!(
+                    (b[0] as f64 - want).abs() < 1e-5,
+                    "row {row}: {} want {want}",
+                    b[0]
+                );
                 // Speech 10 nats above: moves by at most e^(raise - 10) nats.
                 assert!(((b[1] - a[1]) as f64) < 0.5 * (raise - 10.0).exp() + 1e-6);
                 // Adding power never lowers a band.

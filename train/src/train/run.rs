@@ -17,7 +17,8 @@ use super::checkpoint::{
 use super::config::{TrainConfig, TrainDevice};
 use super::data::{
     apply_control_noise, apply_noise_floor, apply_pose_dropout, apply_pose_noise,
-    apply_pose_offset_noise, mask_validation_batches, BatchSource, RandomSource, TrainBatch, VALIDATION_MASK_SEED,
+    apply_pose_offset_noise, mask_validation_batches, BatchSource, RandomSource, TrainBatch,
+    VALIDATION_MASK_SEED,
 };
 use super::init::init_params;
 use super::model::{read, TrainFlow};
