@@ -104,8 +104,9 @@ pub struct RunData {
     /// The style channel's training quantiles (0%, 5%, ..., 100%), with `dataset.style`.
     #[serde(default)]
     pub style_quantiles: Option<Vec<f32>>,
-    /// The standardised rest pose synthesis starts from (see [`rest_pose`]); runs from before
-    /// 2026-12-21 lack it, and `export` then computes it from the run's data.
+    /// The standardised rest pose synthesis starts from (per channel, the median pose of each
+    /// training file's quietest 5% of frames); runs from before 2026-12-21 lack it, and
+    /// `export` then computes it from the run's data.
     #[serde(default)]
     pub rest_pose: Option<Vec<f32>>,
 }
