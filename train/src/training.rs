@@ -1,7 +1,7 @@
 //! Glue between the dataset, the training loop and the blob: `train`, `export`, and the
 //! samples written during training.
 
-use crate::dataset::{Dataset, DatasetConfig, Sequence};
+use crate::dataset::{Dataset, DatasetConfig};
 use crate::train::{self, BatchSource, TrainBatch, TrainConfig, TrainSummary};
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
@@ -111,66 +111,56 @@ pub struct RunData {
     pub rest_pose: Option<Vec<f32>>,
 }
 
-/// The quietest 5% of training frames (at least one), quietest by the mel bands (a style
-/// channel, last, does not count; synthesis sets it), as (sequence, frame) pairs.
-fn quietest_frames(ds: &Dataset) -> Vec<(&Sequence, usize)> {
-    let c = ds.control_dim();
-    let bands = c - usize::from(ds.config.style.is_some());
-    let loudness = |s: &Sequence, f: usize| s.control[f * c..f * c + bands].iter().sum::<f32>();
-    let mut frames: Vec<(&Sequence, usize)> = ds
-        .train
-        .iter()
-        .flat_map(|s| (0..s.frames).map(move |f| (s, f)))
-        .collect();
-    frames.sort_by(|a, b| loudness(a.0, a.1).total_cmp(&loudness(b.0, b.1)));
-    let n = (frames.len() / 20).max(1);
-    frames.truncate(n);
-    frames
-}
-
-/// The mean of `width` features per frame of `rows(sequence)` over `frames` (zeros if none).
-fn mean_over(
-    frames: &[(&Sequence, usize)],
-    width: usize,
-    rows: impl Fn(&Sequence) -> &[f32],
-) -> Vec<f32> {
-    // f32 sums in frame order: the silence frames of earlier runs, to the bit.
-    let mut sum = vec![0f32; width];
-    for &(s, f) in frames {
-        for (acc, v) in sum.iter_mut().zip(&rows(s)[f * width..(f + 1) * width]) {
-            *acc += *v;
-        }
-    }
-    let n = frames.len().max(1) as f32;
-    sum.into_iter().map(|v| v / n).collect()
+/// How loud a standardised control frame is, for picking quiet frames: the sum of its mel
+/// bands (a style channel, last, does not count; synthesis sets it).
+fn loudness(ds: &Dataset) -> impl Fn(&[f32]) -> f32 {
+    let bands = ds.control_dim() - usize::from(ds.config.style.is_some());
+    move |frame| frame[..bands].iter().sum::<f32>()
 }
 
 /// The standardised control of silence: the mean of the quietest 5% of training frames
 /// (real and demo recordings have a noise floor, so digital silence would be out of range).
 fn silence_frame(ds: &Dataset) -> Vec<f32> {
-    mean_over(&quietest_frames(ds), ds.control_dim(), |s| &s.control)
+    let c = ds.control_dim();
+    let mut frames: Vec<&[f32]> = ds
+        .train
+        .iter()
+        .flat_map(|s| s.control.chunks_exact(c))
+        .collect();
+    if frames.is_empty() {
+        return vec![0.0; c];
+    }
+    let loudness = loudness(ds);
+    frames.sort_by(|a, b| loudness(a).total_cmp(&loudness(b)));
+    let n = (frames.len() / 20).max(1);
+    (0..c)
+        .map(|j| frames[..n].iter().map(|f| f[j]).sum::<f32>() / n as f32)
+        .collect()
 }
 
 /// The standardised rest pose: per channel, the median pose of each training file's quietest
-/// 5% of frames (quietest by the mel bands, as for [`silence_frame`], but within each file:
+/// 5% of frames (quietest by [`loudness`], as for [`silence_frame`], but within each file:
 /// noise floors differ from file to file, and the quietest frames of the whole set include
 /// word gaps of quiet files with the hands still raised). Synthesis starts from it
 /// (`Blob::start_pose`): from the mean pose, which holds the arms half raised, the first
 /// frames of every synthesis moved as much as a gesture.
 fn rest_pose(ds: &Dataset) -> Vec<f32> {
     let (c, d) = (ds.control_dim(), ds.pose_dim());
-    let bands = c - usize::from(ds.config.style.is_some());
-    let mut quiet: Vec<(&Sequence, usize)> = Vec::new();
+    let loudness = loudness(ds);
+    let mut quiet: Vec<&[f32]> = Vec::new();
     for s in &ds.train {
-        let loudness = |f: usize| s.control[f * c..f * c + bands].iter().sum::<f32>();
-        let mut frames: Vec<usize> = (0..s.frames).collect();
-        frames.sort_by(|a, b| loudness(*a).total_cmp(&loudness(*b)));
-        frames.truncate((s.frames / 20).max(1).min(s.frames));
-        quiet.extend(frames.into_iter().map(|f| (s, f)));
+        let mut frames: Vec<(&[f32], &[f32])> = s
+            .control
+            .chunks_exact(c)
+            .zip(s.pose.chunks_exact(d))
+            .collect();
+        frames.sort_by(|a, b| loudness(a.0).total_cmp(&loudness(b.0)));
+        let n = (frames.len() / 20).max(1).min(frames.len());
+        quiet.extend(frames[..n].iter().map(|(_, pose)| *pose));
     }
     (0..d)
         .map(|j| {
-            let mut v: Vec<f32> = quiet.iter().map(|(s, f)| s.pose[f * d + j]).collect();
+            let mut v: Vec<f32> = quiet.iter().map(|pose| pose[j]).collect();
             v.sort_by(f32::total_cmp);
             v.get(v.len() / 2).copied().unwrap_or(0.0)
         })
