@@ -300,8 +300,20 @@ pub fn decimate(bvh: &Bvh, target_fps: f64) -> Result<Bvh> {
 
 /// Set the root joint's position and rotation channels to zero in every frame.
 pub fn hip_centric(bvh: &mut Bvh) {
+    zero_root_channels(bvh, |_| true);
+}
+
+/// Set the root joint's position channels to zero in every frame, keeping its rotation: for
+/// a pose that lists the root among its joints (the body's sway about the hips is then part
+/// of the motion the model learns, as the legs are when listed).
+pub fn root_at_origin(bvh: &mut Bvh) {
+    zero_root_channels(bvh, Channel::is_position);
+}
+
+fn zero_root_channels(bvh: &mut Bvh, which: impl Fn(Channel) -> bool) {
     let cols: Vec<usize> = match bvh.joints.first() {
         Some(root) => (0..root.channels.len())
+            .filter(|&k| which(root.channels[k]))
             .map(|k| root.channel_start + k)
             .collect(),
         None => return,

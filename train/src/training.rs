@@ -357,6 +357,10 @@ pub fn run_training(
         control_gain: cfg.control_gain as f32,
         joint_map: cfg.joint_map.clone(),
         allow_missing_joints: cfg.allow_missing_joints,
+        joints: cfg
+            .joints
+            .clone()
+            .unwrap_or_else(|| DatasetConfig::default().joints),
         style: cfg.style,
         body: cfg.body,
         ..DatasetConfig::default()

@@ -119,9 +119,18 @@ fn to_f32(v: Vec<f64>) -> Vec<f32> {
 }
 
 /// Hip-centric (root position and rotation zero), then mirrored: the reference's upper-body
-/// pipeline.
+/// pipeline. Where the joints name the root, only its position is zeroed: its rotation (the
+/// body's sway about the hips) is then a pose joint like the others.
 fn upper_body(mut motion: Bvh, layout: &PoseLayout, mirror: bool) -> Result<Prepared> {
-    pose::hip_centric(&mut motion);
+    let root_is_posed = motion
+        .joints
+        .first()
+        .is_some_and(|root| layout.names.contains(&root.name));
+    if root_is_posed {
+        pose::root_at_origin(&mut motion);
+    } else {
+        pose::hip_centric(&mut motion);
+    }
     let feats = to_f32(pose::bvh_to_features(&motion, layout)?);
     let mirrored_motion = if mirror {
         Some(pose::mirror(&motion)?)

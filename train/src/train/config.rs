@@ -70,6 +70,10 @@ pub struct TrainConfig {
     /// Train on those of the model's 15 joints the skeleton has (after `joint_map`) instead
     /// of requiring all of them.
     pub allow_missing_joints: bool,
+    /// The joints whose rotations are the pose (upper body only; default: the 15 GENEA
+    /// upper-body joints). Naming the root keeps its rotation, the body's sway about the
+    /// hips (only its position is zeroed); naming the legs lets the model move them.
+    pub joints: Option<Vec<String>>,
     /// `"upper"` (default: the 15 upper-body joints, hip-centric, as the GENEA entry) or
     /// `"full"`: the reference's full-body joints (legs included) and the root's travel over
     /// the floor, so the model can shift its weight and step (`synth` integrates the travel).
@@ -117,6 +121,9 @@ pub struct TrainConfig {
     pub warmup: u64,
     /// Lower bound of the learning rate after the warm-up.
     pub lr_floor: f64,
+    /// Over the run's last `lr_anneal` steps the learning rate falls along a half cosine to
+    /// 0 (0, the default: the Noam schedule to the end, as the reference).
+    pub lr_anneal: u64,
     pub beta1: f64,
     pub beta2: f64,
     pub eps: f64,
@@ -175,6 +182,7 @@ impl Default for TrainConfig {
             control_gain: 1.0,
             joint_map: Default::default(),
             allow_missing_joints: false,
+            joints: None,
             body: Default::default(),
             style: None,
             coupling_bound: 0.0,
@@ -186,6 +194,7 @@ impl Default for TrainConfig {
             lr: 1.5e-3,
             warmup: 3000,
             lr_floor: 1.5e-4,
+            lr_anneal: 0,
             beta1: 0.9,
             beta2: 0.999,
             eps: 1e-8,
@@ -334,6 +343,17 @@ impl TrainConfig {
     }
 
     pub fn validate(&self) -> Result<()> {
+        if let Some(joints) = &self.joints {
+            anyhow::ensure!(!joints.is_empty(), "joints is empty; name at least one joint");
+            anyhow::ensure!(
+                self.body == stylegestures::motion::root::Body::Upper,
+                "joints applies to body = \"upper\"; \"full\" uses the reference's full-body joints"
+            );
+            let mut seen = std::collections::BTreeSet::new();
+            if let Some(twice) = joints.iter().find(|j| !seen.insert(j.as_str())) {
+                anyhow::bail!("joints names '{twice}' twice");
+            }
+        }
         // Upper bounds far beyond any trained model (the GENEA entry: k 16, hidden 512, batch
         // 80, window 95), so that a typo cannot ask for terabytes; k as the blob allows.
         let max_k = stylegestures_weights::MAX_STEPS;
@@ -522,6 +542,24 @@ mod tests {
                     .contains("pose_offset_noise must be in [0, 10]"),
                 "{bad}: {e}"
             );
+        }
+    }
+
+    #[test]
+    fn joints_must_be_a_list_of_distinct_names_for_the_upper_body() {
+        let ok = TrainConfig::from_toml_str(r#"joints = ["Spine", "Hips", "LeftLeg"]"#).unwrap();
+        assert_eq!(ok.joints.as_deref().map(<[String]>::len), Some(3));
+        assert_eq!(TrainConfig::default().joints, None);
+        for (bad, why) in [
+            ("joints = []", "joints is empty"),
+            (r#"joints = ["Spine", "Spine"]"#, "names 'Spine' twice"),
+            (
+                "joints = [\"Spine\"]\nbody = \"full\"",
+                "joints applies to body = \"upper\"",
+            ),
+        ] {
+            let e = TrainConfig::from_toml_str(bad).unwrap_err();
+            assert!(e.to_string().contains(why), "{bad}: {e}");
         }
     }
 

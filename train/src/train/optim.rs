@@ -31,6 +31,22 @@ pub fn noam_lr(peak: f64, warmup: u64, floor: f64, global_step: u64) -> f64 {
     }
 }
 
+/// The learning rate of the step after `global_step` completed steps: [`noam_lr`], then
+/// over the run's last `cfg.lr_anneal` steps multiplied by a half cosine from 1 down to 0
+/// (below the floor: the last steps settle the weights). A function of the step and the
+/// config only, so resume stays exact; a run extended to more steps anneals at its new end.
+pub fn scheduled_lr(cfg: &TrainConfig, global_step: u64) -> f64 {
+    let lr = noam_lr(cfg.lr, cfg.warmup, cfg.lr_floor, global_step);
+    let start = cfg.steps.saturating_sub(cfg.lr_anneal);
+    if cfg.lr_anneal == 0 || global_step < start {
+        return lr;
+    }
+    // Step `start` gets the full rate, the run's last step (steps - 1) 1/anneal of a half wave
+    // before 0.
+    let p = (global_step - start) as f64 / cfg.lr_anneal as f64;
+    lr * 0.5 * (1.0 + (std::f64::consts::PI * p.min(1.0)).cos())
+}
+
 struct ClipValue<'a> {
     grads: &'a mut GradientsParams,
     v: f64,

@@ -22,7 +22,7 @@ use super::data::{
 };
 use super::init::init_params;
 use super::model::{read, TrainFlow};
-use super::optim::{adam, clip_gradients, noam_lr};
+use super::optim::{adam, clip_gradients, scheduled_lr};
 use super::step::{batch_tensors, loss_and_grads, model_from};
 use stylegestures::flow::params::FlowParams;
 
@@ -333,7 +333,7 @@ fn train_here(
                 run_validation(&model, 0, &mut log)?;
             }
         }
-        let lr = noam_lr(cfg.lr, cfg.warmup, cfg.lr_floor, step);
+        let lr = scheduled_lr(cfg, step);
         let (loss, mut grads) = loss_and_grads(&model, &batch, cfg.batch_chunks, &dev)?;
         let gnorm = clip_gradients(&model, &mut grads, clip_value, clip_norm);
         model = optim.step(lr, model, grads);
@@ -464,7 +464,7 @@ fn bench_here(cfg: &TrainConfig, batch: usize, frames: usize, steps: usize) -> R
             cfg.effective_clip_norm(),
         );
         model = optim.step(
-            noam_lr(cfg.lr, cfg.warmup, cfg.lr_floor, i as u64),
+            scheduled_lr(cfg, i as u64),
             model,
             grads,
         );
