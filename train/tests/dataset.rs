@@ -622,8 +622,18 @@ fn a_listed_root_keeps_its_rotation() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
     layout_dirs(dir);
-    write_pair(dir, "a", &genea_bvh(600, 60.0, 0.0), &tone(12.0, 16000, 220.0));
-    write_pair(dir, "b", &genea_bvh(450, 60.0, 1.0), &tone(10.0, 16000, 150.0));
+    write_pair(
+        dir,
+        "a",
+        &genea_bvh(600, 60.0, 0.0),
+        &tone(12.0, 16000, 220.0),
+    );
+    write_pair(
+        dir,
+        "b",
+        &genea_bvh(450, 60.0, 1.0),
+        &tone(10.0, 16000, 150.0),
+    );
     let mut joints: Vec<String> = GENEA_JOINTS.iter().map(|s| s.to_string()).collect();
     joints.push("Hips".into());
     let cfg = DatasetConfig {
@@ -635,18 +645,25 @@ fn a_listed_root_keeps_its_rotation() {
     // Reverse hierarchy order: the root comes last.
     assert_eq!(ds.pose_joints.last().map(String::as_str), Some("Hips"));
     assert_eq!(&ds.pose_names[45..], ["Hips.x", "Hips.y", "Hips.z"]);
-    assert!(ds.constant_features.is_empty(), "{:?}", ds.constant_features);
+    assert!(
+        ds.constant_features.is_empty(),
+        "{:?}",
+        ds.constant_features
+    );
     // Position zeroed, rotation kept: the first frame of file a (25 sin(ch) degrees).
     assert!(ds.constant_frame[..3].iter().all(|&v| v == 0.0));
     for ch in 3..6 {
         let want = 25.0 * (ch as f64).sin();
-        assert!((ds.constant_frame[ch] as f64 - want).abs() < 1e-3, "channel {ch}");
+        assert!(
+            (ds.constant_frame[ch] as f64 - want).abs() < 1e-3,
+            "channel {ch}"
+        );
     }
     // The root's features move with its rotation, frame to frame.
     let d = ds.pose_dim();
     let hips: Vec<f32> = ds.train[0].pose.chunks_exact(d).map(|f| f[45]).collect();
-    let spread = hips.iter().fold(f32::MIN, |a, &b| a.max(b))
-        - hips.iter().fold(f32::MAX, |a, &b| a.min(b));
+    let spread =
+        hips.iter().fold(f32::MIN, |a, &b| a.max(b)) - hips.iter().fold(f32::MAX, |a, &b| a.min(b));
     assert!(spread > 0.5, "standardised Hips.x spans {spread}");
 }
 

@@ -2,7 +2,10 @@
 
 use std::path::PathBuf;
 
-use stylegestures_train::train::{optim::noam_lr, Cell, PriorKind, TrainConfig, TrainDevice};
+use stylegestures_train::train::{
+    optim::{noam_lr, scheduled_lr},
+    Cell, PriorKind, TrainConfig, TrainDevice,
+};
 
 fn dir(name: &str) -> PathBuf {
     // The workspace root: the fixtures are shared with the host crate's tests.
@@ -109,6 +112,37 @@ fn noam_schedule() {
     let s = 12_000.0f64;
     assert!((noam_lr(peak, w, floor, 11_999) - peak * (3000.0 / s).sqrt()).abs() < 1e-12);
     assert_eq!(noam_lr(peak, w, floor, 500_000), floor);
+}
+
+#[test]
+fn annealing_falls_from_the_noam_rate_to_zero_over_the_last_steps() {
+    let cfg =
+        TrainConfig::from_toml_str("lr = 3e-3\nwarmup = 100\nsteps = 4000\nlr_anneal = 1000\n")
+            .unwrap();
+    let noam = |s| noam_lr(cfg.lr, cfg.warmup, cfg.lr_floor, s);
+    // Untouched before the last 1000 steps, and at the first of them.
+    for s in [0, 99, 1000, 2999, 3000] {
+        assert_eq!(scheduled_lr(&cfg, s), noam(s), "step {s}");
+    }
+    // Half way: half the Noam rate (cos(pi / 2) = 0, to rounding).
+    assert!((scheduled_lr(&cfg, 3500) - 0.5 * noam(3500)).abs() < 1e-15);
+    // Falling every step, below the floor at the end, and the last step's rate tiny.
+    let mut last = scheduled_lr(&cfg, 3000);
+    for s in 3001..4000 {
+        let lr = scheduled_lr(&cfg, s);
+        assert!(lr < last, "step {s}: {lr} after {last}");
+        last = lr;
+    }
+    assert!(last < 1e-5 * noam(3999) + 1e-12 && last > 0.0, "{last}");
+    assert!(scheduled_lr(&cfg, 3900) < cfg.lr_floor);
+    // Off: the Noam schedule throughout.
+    let off = TrainConfig {
+        lr_anneal: 0,
+        ..cfg.clone()
+    };
+    for s in [0, 3500, 3999] {
+        assert_eq!(scheduled_lr(&off, s), noam(s));
+    }
 }
 
 #[test]

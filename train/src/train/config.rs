@@ -344,7 +344,10 @@ impl TrainConfig {
 
     pub fn validate(&self) -> Result<()> {
         if let Some(joints) = &self.joints {
-            anyhow::ensure!(!joints.is_empty(), "joints is empty; name at least one joint");
+            anyhow::ensure!(
+                !joints.is_empty(),
+                "joints is empty; name at least one joint"
+            );
             anyhow::ensure!(
                 self.body == stylegestures::motion::root::Body::Upper,
                 "joints applies to body = \"upper\"; \"full\" uses the reference's full-body joints"

@@ -463,11 +463,7 @@ fn bench_here(cfg: &TrainConfig, batch: usize, frames: usize, steps: usize) -> R
             cfg.effective_clip_value(),
             cfg.effective_clip_norm(),
         );
-        model = optim.step(
-            scheduled_lr(cfg, i as u64),
-            model,
-            grads,
-        );
+        model = optim.step(scheduled_lr(cfg, i as u64), model, grads);
         // Force the update to finish before the clock stops.
         let _ = read(model.steps[0].actnorm.bias.val());
         if i > 0 {
