@@ -146,6 +146,29 @@ fn annealing_falls_from_the_noam_rate_to_zero_over_the_last_steps() {
 }
 
 #[test]
+fn reverse_invconv_init_starts_each_map_as_the_reversed_order() {
+    use stylegestures_runtime::rng::Pcg32;
+    use stylegestures_train::train::init::init_params;
+    let cfg =
+        TrainConfig::from_toml_str("k = 3\nhidden = 8\ninvconv_init = \"reverse\"\n").unwrap();
+    let p = init_params(&cfg, 7, 4, &mut Pcg32::new(1));
+    for st in &p.steps {
+        assert_eq!(st.perm, vec![6, 5, 4, 3, 2, 1, 0]);
+        assert!(st.l.iter().chain(&st.u).chain(&st.log_s).all(|&v| v == 0.0));
+        assert!(st.sign_s.iter().all(|&v| v == 1.0));
+    }
+    // The default is the reference's random rotation: mixing from the start.
+    let random = TrainConfig {
+        invconv_init: Default::default(),
+        ..cfg
+    };
+    let p = init_params(&random, 7, 4, &mut Pcg32::new(1));
+    assert!(p.steps.iter().all(|st| st.l.iter().any(|&v| v != 0.0)));
+    let e = TrainConfig::from_toml_str("invconv_init = \"identity\"\n").unwrap_err();
+    assert!(format!("{e:#}").contains("`reverse`"), "{e:#}");
+}
+
+#[test]
 fn seqlen_zero_is_refused() {
     let e = TrainConfig::from_toml_str("seqlen = 0\n").unwrap_err();
     assert!(format!("{e:#}").contains("seqlen"), "{e:#}");

@@ -25,6 +25,20 @@ pub enum PriorKind {
     StudentT,
 }
 
+/// How each flow step's 1x1 map starts.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum InvConvInit {
+    /// A random rotation (the LU decomposition of the Q of a random normal matrix), as the
+    /// reference: every channel mixed with every other from the start.
+    #[default]
+    Random,
+    /// The channel order reversed (Glow's `reverse` permutation), L and U the identity: no
+    /// mixing at the start, and each step's coupling transforms the half the previous step
+    /// conditioned on. The maps still learn any mixing the data asks for.
+    Reverse,
+}
+
 /// Where the training runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
@@ -85,6 +99,8 @@ pub struct TrainConfig {
     /// generated distribution. Above 0: `exp(b * tanh(h / b))` with this bound `b` (at most
     /// 10), which can narrow it too (an extension of the reference; the blob records it).
     pub coupling_bound: f64,
+    /// `"random"` (default, the reference) or `"reverse"`: how the 1x1 maps start.
+    pub invconv_init: InvConvInit,
     /// Gaussian noise added to the past poses of the conditioning in training (never to the
     /// target, never in validation or synthesis), per channel this many times that channel's
     /// frame-to-frame standard deviation in the training data. 0 (default, as the reference):
@@ -186,6 +202,7 @@ impl Default for TrainConfig {
             body: Default::default(),
             style: None,
             coupling_bound: 0.0,
+            invconv_init: InvConvInit::Random,
             pose_noise: 0.0,
             pose_offset_noise: 0.0,
             control_noise: 0.0,

@@ -8,10 +8,11 @@
 //! weights are U(-1/sqrt(in), 1/sqrt(in)) (fan-in). With PyTorch's bound the 949-wide first
 //! layer starts with gate pre-activations of standard deviation ~2 (saturated), which made
 //! the speech-conditioned model learn more slowly than one with the control zeroed.
+//! `invconv_init = "reverse"` starts the 1x1 maps as the reversed channel order instead.
 
 use stylegestures_runtime::rng::Pcg32;
 
-use super::config::TrainConfig;
+use super::config::{InvConvInit, TrainConfig};
 use stylegestures::flow::linalg::{lu_pivot, qr_q};
 use stylegestures::flow::params::{FlowParams, RnnParams, StepParams};
 
@@ -38,9 +39,18 @@ pub fn init_params(
     let uni = |rng: &mut Pcg32, n: usize| uni_bound(rng, n, bound);
     let mut steps = Vec::with_capacity(cfg.k);
     for _ in 0..cfg.k {
-        let a: Vec<f64> = (0..d * d).map(|_| rng.normal(&mut spare) as f64).collect();
-        let q = qr_q(&a, d);
-        let (perm, l, u) = lu_pivot(&q, d);
+        let (perm, l, u) = match cfg.invconv_init {
+            InvConvInit::Random => {
+                let a: Vec<f64> = (0..d * d).map(|_| rng.normal(&mut spare) as f64).collect();
+                lu_pivot(&qr_q(&a, d), d)
+            }
+            InvConvInit::Reverse => {
+                let identity: Vec<f64> = (0..d * d)
+                    .map(|i| if i / d == i % d { 1.0 } else { 0.0 })
+                    .collect();
+                ((0..d).rev().collect(), identity.clone(), identity)
+            }
+        };
         let diag: Vec<f64> = (0..d).map(|i| u[i * d + i]).collect();
         let mut uu = u.clone();
         for i in 0..d {

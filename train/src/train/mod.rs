@@ -22,7 +22,7 @@ pub mod run;
 #[cfg(feature = "trainer")]
 mod step;
 
-pub use config::{Cell, PriorKind, TrainConfig, TrainDevice};
+pub use config::{Cell, InvConvInit, PriorKind, TrainConfig, TrainDevice};
 pub use data::{
     apply_control_noise, apply_noise_floor, apply_pose_dropout, apply_pose_noise,
     apply_pose_offset_noise, mask_validation_batches, BatchSource, NoiseFloor, RandomSource,
