@@ -349,6 +349,13 @@ pub fn run_training(
     if let Some(s) = opts.steps {
         cfg.steps = s;
     }
+    // Checked here, not in the config: `--steps` may change the run's length.
+    anyhow::ensure!(
+        cfg.lr_anneal <= cfg.steps,
+        "lr_anneal is {} steps but the run has {}: the learning rate would never fall to 0",
+        cfg.lr_anneal,
+        cfg.steps
+    );
     let ds_cfg = DatasetConfig {
         seqlen: cfg.seqlen,
         lookahead: cfg.lookahead,

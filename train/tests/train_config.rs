@@ -6,6 +6,7 @@ use stylegestures_train::train::{
     optim::{noam_lr, scheduled_lr},
     Cell, PriorKind, TrainConfig, TrainDevice,
 };
+use stylegestures_train::training::{run_training, TrainOptions};
 
 fn dir(name: &str) -> PathBuf {
     // The workspace root: the fixtures are shared with the host crate's tests.
@@ -166,6 +167,21 @@ fn reverse_invconv_init_starts_each_map_as_the_reversed_order() {
     assert!(p.steps.iter().all(|st| st.l.iter().any(|&v| v != 0.0)));
     let e = TrainConfig::from_toml_str("invconv_init = \"identity\"\n").unwrap_err();
     assert!(format!("{e:#}").contains("`reverse`"), "{e:#}");
+}
+
+#[test]
+fn an_anneal_longer_than_the_run_is_refused() {
+    let cfg = TrainConfig::from_toml_str("lr_anneal = 1000\nsteps = 5000\n").unwrap();
+    let opts = TrainOptions {
+        steps: Some(500),
+        ..Default::default()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    // Refused before the data are read: the folder does not exist.
+    let e = run_training(&dir.path().join("no-data"), &dir.path().join("run"), &cfg, &opts)
+        .unwrap_err();
+    assert!(format!("{e:#}").contains("lr_anneal is 1000"), "{e:#}");
+    assert!(!dir.path().join("run").exists());
 }
 
 #[test]
