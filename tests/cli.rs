@@ -301,8 +301,7 @@ fn inspect_and_bench_report_the_model() {
             .default_temperature();
     assert!(
         text.contains(&format!(
-            "default_temperature      {}\n",
-            serde_json::json!(temperature)
+            "default_temperature      {temperature}\n"
         )),
         "inspect shows the blob's default temperature: {text}"
     );

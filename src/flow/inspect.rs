@@ -44,7 +44,8 @@ pub fn describe(model: &Model<'_>) -> serde_json::Value {
         "weights": quant,
         "weights_bytes": model.weight_bytes(),
         "arena_bytes": model.arena_len() * 4,
-        "default_temperature": model.default_temperature(),
+        // The shortest decimal of the stored f32 (0.7, not 0.699999988 as f64).
+        "default_temperature": model.default_temperature().to_string().parse::<f64>().unwrap_or(f64::NAN),
         "start_pose": if b.start_pose.is_some() {
             "recorded (the training data's rest pose: the first frames and the past poses start there)"
         } else {
@@ -60,7 +61,7 @@ pub fn describe(model: &Model<'_>) -> serde_json::Value {
             "quantiles": st.quantiles.map(|q| q.to_vec()),
         })),
         "body": match b.root {
-            None => json!({"kind": "upper (hip-centric, the root fixed)"}),
+            None => json!({"kind": "upper (hip-centric: the root's position fixed)"}),
             Some(r) => json!({
                 "kind": "full (the root travels: synth integrates its velocity)",
                 "root_joint": b.skeleton.as_ref().and_then(|sk| sk.pose_joints.split('\n').nth(r.joint as usize)),
