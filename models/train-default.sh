@@ -1,17 +1,17 @@
 #!/usr/bin/env bash
 # Reproduces models/default.sgw: synthetic demo data, training, int8 export (the blob's notes
-# name the data folder; default temperature 0.9). The committed blob was trained with this
-# recipe (2026-12-21, espeak-ng 1.51, gemm's AVX-512 kernels, on a 2-vCPU AMD EPYC, 4000
-# steps in one run at 1.30 steps/s beside other training): a model retrained on a CPU without
-# AVX-512 agrees with it statistically, bit for bit only with the same matrix kernels.
-# About 45-55 minutes on 2 CPU cores with ABLATION=1 (4000 steps at ~1.3-1.6 steps/s, the two
-# runs side by side, one core each), plus the demo data (~5 min).
+# name the data folder; default temperature 0.7). The committed blob was trained with this
+# recipe (2026-12-21, espeak-ng 1.51, gemm's AVX-512 kernels, on a 2-vCPU AMD EPYC, 5000
+# steps in 61 minutes at 1.37 steps/s, beside its zeroed twin): a model retrained on a CPU
+# without AVX-512 agrees with it statistically, bit for bit only with the same matrix kernels.
+# About 60-65 minutes on 2 CPU cores with ABLATION=1 (the two runs side by side, one core
+# each), plus the demo data (~5 min).
 # Needs espeak-ng (Debian package `espeak-ng`). STEPS
 # overrides the number of steps; ABLATION=1 also trains the same model with the speech zeroed
 # (runs/default-zero-control), for the comparison in the README.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-STEPS=${STEPS:-4000}
+STEPS=${STEPS:-5000}
 cargo build --release -p stylegestures-train
 bin=./target/release/stylegestures-train
 data=data/demo-480
@@ -23,7 +23,7 @@ if [ "${ABLATION:-0}" = 1 ]; then
     ablation=$!
 fi
 $bin train --data "$data" --out runs/default --config models/default.toml --steps "$STEPS"
-$bin export runs/default -o models/default.sgw --quant int8 --temperature 0.9
+$bin export runs/default -o models/default.sgw --quant int8 --temperature 0.7
 if [ "${ABLATION:-0}" = 1 ]; then
     wait "$ablation"
 fi
