@@ -300,9 +300,7 @@ fn inspect_and_bench_report_the_model() {
             .unwrap()
             .default_temperature();
     assert!(
-        text.contains(&format!(
-            "default_temperature      {temperature}\n"
-        )),
+        text.contains(&format!("default_temperature      {temperature}\n")),
         "inspect shows the blob's default temperature: {text}"
     );
     // The algorithmic latency from the blob's look-ahead and front end: F hops, half the FFT

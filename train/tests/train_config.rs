@@ -178,8 +178,13 @@ fn an_anneal_longer_than_the_run_is_refused() {
     };
     let dir = tempfile::tempdir().unwrap();
     // Refused before the data are read: the folder does not exist.
-    let e = run_training(&dir.path().join("no-data"), &dir.path().join("run"), &cfg, &opts)
-        .unwrap_err();
+    let e = run_training(
+        &dir.path().join("no-data"),
+        &dir.path().join("run"),
+        &cfg,
+        &opts,
+    )
+    .unwrap_err();
     assert!(format!("{e:#}").contains("lr_anneal is 1000"), "{e:#}");
     assert!(!dir.path().join("run").exists());
 }
