@@ -1,6 +1,7 @@
 //! The bundled default model responds to speech: given real speech with pauses of a few
 //! seconds, its arms move clearly more during speech than in the pauses, both at the flow's
-//! mode (temperature 0) and when sampling (temperature 1; see docs/training.md, "The bundled model").
+//! mode (temperature 0) and when sampling at its default temperature (see docs/training.md,
+//! "The bundled model").
 
 use std::path::Path;
 use stylegestures::audio::{read_wav, Audio};
@@ -112,9 +113,12 @@ fn arms_move_more_in_speech_than_in_pauses() {
         mode_ratio > 3.0,
         "at the mode, arms should move clearly more during speech (ratio {mode_ratio:.2})"
     );
+    // The speech-driven model issue's bounds for real speech never heard in training: a
+    // mean of at least 2.5 over 3 seeds, no seed below 1.5.
+    let lowest = sampled.iter().copied().fold(f64::INFINITY, f64::min);
     assert!(
-        sampled_mean > 1.3,
-        "sampled motion should move the arms more during speech (ratios {sampled:.2?})"
+        sampled_mean >= 2.5 && lowest >= 1.5,
+        "sampled motion should move the arms clearly more during speech (ratios {sampled:.2?})"
     );
 }
 
