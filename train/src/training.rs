@@ -20,16 +20,7 @@ pub struct DatasetSource<'a> {
 impl DatasetSource<'_> {
     fn convert(&self, mut b: TrainBatch) -> TrainBatch {
         if self.zero_control {
-            let past = self.dataset.config.seqlen * b.pose_dim;
-            let (frames, cond_dim) = (b.frames, b.cond_dim);
-            for ch in b
-                .cond
-                .chunks_exact_mut(frames)
-                .enumerate()
-                .filter(|(i, _)| i % cond_dim >= past)
-            {
-                ch.1.iter_mut().for_each(|v| *v = 0.0);
-            }
+            train::zero_control_window(&mut b, self.dataset.config.seqlen);
         }
         b
     }
@@ -354,6 +345,12 @@ pub fn run_training(
         cfg.lr_anneal <= cfg.steps,
         "lr_anneal is {} steps but the run has {}: the learning rate would never fall to 0",
         cfg.lr_anneal,
+        cfg.steps
+    );
+    anyhow::ensure!(
+        cfg.control_from_step < cfg.steps || cfg.control_from_step == 0,
+        "control_from_step is {} but the run has {} steps: the control would never be fed",
+        cfg.control_from_step,
         cfg.steps
     );
     let ds_cfg = DatasetConfig {

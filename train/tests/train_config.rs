@@ -190,6 +190,30 @@ fn an_anneal_longer_than_the_run_is_refused() {
 }
 
 #[test]
+fn control_fed_only_after_the_run_is_refused() {
+    let cfg = TrainConfig::from_toml_str("control_from_step = 2500\nsteps = 5000\n").unwrap();
+    assert_eq!(cfg.control_from_step, 2500);
+    assert_eq!(TrainConfig::default().control_from_step, 0);
+    let opts = TrainOptions {
+        steps: Some(2500),
+        ..Default::default()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let e = run_training(
+        &dir.path().join("no-data"),
+        &dir.path().join("run"),
+        &cfg,
+        &opts,
+    )
+    .unwrap_err();
+    assert!(
+        format!("{e:#}").contains("control_from_step is 2500 but the run has 2500 steps"),
+        "{e:#}"
+    );
+    assert!(!dir.path().join("run").exists());
+}
+
+#[test]
 fn seqlen_zero_is_refused() {
     let e = TrainConfig::from_toml_str("seqlen = 0\n").unwrap_err();
     assert!(format!("{e:#}").contains("seqlen"), "{e:#}");

@@ -6,7 +6,7 @@ use std::path::Path;
 use stylegestures_runtime::rng::Pcg32;
 use stylegestures_train::train::checkpoint::Checkpoint;
 use stylegestures_train::train::{
-    load_run_params, train, BatchSource, RandomSource, TrainBatch, TrainConfig,
+    load_run_params, train, zero_control_window, BatchSource, RandomSource, TrainBatch, TrainConfig,
 };
 
 fn tiny_cfg() -> TrainConfig {
@@ -368,4 +368,94 @@ fn loss_drops_on_learnable_data() {
         s.validations, s.steps_per_s
     );
     assert!(last < first - 5.0, "loss did not drop: {first} -> {last}");
+}
+
+/// A source as a `--zero-control` run sees it: the control window zeroed, no speech channels
+/// (so no draws for the control's augmentations).
+struct ZeroedControl<S>(S);
+
+impl<S: BatchSource> BatchSource for ZeroedControl<S> {
+    fn pose_dim(&self) -> usize {
+        self.0.pose_dim()
+    }
+    fn control_dim(&self) -> usize {
+        self.0.control_dim()
+    }
+    fn speech_channels(&self) -> usize {
+        0
+    }
+    fn train_batch(&self, rng: &mut Pcg32, batch: usize) -> TrainBatch {
+        let mut b = self.0.train_batch(rng, batch);
+        zero_control_window(&mut b, 2);
+        b
+    }
+    fn validation_batches(&self, batch: usize) -> Vec<TrainBatch> {
+        let mut v = self.0.validation_batches(batch);
+        v.iter_mut().for_each(|b| zero_control_window(b, 2));
+        v
+    }
+    fn pose_step_std(&self) -> Vec<f32> {
+        self.0.pose_step_std()
+    }
+}
+
+#[test]
+fn control_from_step_is_the_zeroed_twin_until_then() {
+    let cfg = TrainConfig {
+        // Draws for the speech's augmentation after the switch, none before it.
+        control_noise: 0.2,
+        steps: 36,
+        // The twin's step-12 checkpoint is resumed below.
+        keep_checkpoints: 10,
+        ..tiny_cfg()
+    };
+    assert_eq!(cfg.seqlen, 2, "ZeroedControl assumes seqlen 2");
+    let learnable = || Learnable { cfg: cfg.clone() };
+    let mut late = cfg.clone();
+    late.control_from_step = 12;
+    let tmp = tempfile::tempdir().unwrap();
+    let (twin_dir, late_dir, resumed_dir) = (
+        tmp.path().join("twin"),
+        tmp.path().join("late"),
+        tmp.path().join("resumed"),
+    );
+    let twin = train(
+        &ZeroedControl(learnable()),
+        &cfg,
+        &twin_dir,
+        false,
+        &mut |_, _| Ok(()),
+    )
+    .unwrap();
+    let fed = train(&learnable(), &late, &late_dir, false, &mut |_, _| Ok(())).unwrap();
+    // Bit for bit the twin up to the switch, validations included (the control's weights are
+    // zero, so the validation's real control changes nothing).
+    assert_eq!(fed.losses[..12], twin.losses[..12]);
+    assert_eq!(fed.validations[..4], twin.validations[..4]);
+    // Then the speech is fed: these data's poses follow it, which the twin cannot know.
+    assert_ne!(fed.losses[12..], twin.losses[12..]);
+    for (f, t) in fed.validations[4..].iter().zip(&twin.validations[4..]) {
+        assert!(
+            f.1 < t.1,
+            "validation nll at step {}: {:.3} fed, {:.3} zeroed",
+            f.0,
+            f.1,
+            t.1
+        );
+    }
+
+    // The twin's step-12 checkpoint resumed with the control fed continues exactly as the run
+    // above: its (untrained, random) control weights are zeroed at the switch.
+    std::fs::create_dir_all(&resumed_dir).unwrap();
+    std::fs::copy(
+        twin_dir.join("checkpoints/step_0000012.sgtrain"),
+        resumed_dir.join("checkpoint.sgtrain"),
+    )
+    .unwrap();
+    let resumed = train(&learnable(), &late, &resumed_dir, true, &mut |_, _| Ok(())).unwrap();
+    assert_eq!(resumed.start_step, 12);
+    assert_eq!(resumed.losses, fed.losses[12..].to_vec());
+    let (pa, _) = load_run_params(&late_dir).unwrap();
+    let (pb, _) = load_run_params(&resumed_dir).unwrap();
+    assert!(pa == pb, "final parameters differ");
 }

@@ -129,6 +129,16 @@ pub struct TrainConfig {
     /// (default, as the reference): none. Teaches a model that a louder room is still a pause:
     /// without it the bundled model moved in pauses in proportion to its files' noise floor.
     pub noise_floor_db: f64,
+    /// Steps trained with the control (speech and any style channel) zeroed before it is fed
+    /// at all. Until then the run is its `--zero-control` twin bit for bit: the control's
+    /// weights in the first RNN layer of every coupling start at zero and, with zero inputs,
+    /// get no gradient; validation sees the control, which those zero weights ignore. From
+    /// this step on the control is fed (and its augmentations applied), and the weights start
+    /// from zero, so the model only learns what the speech adds to dynamics it has already
+    /// learnt. A run resumed at this step from a twin's checkpoint continues exactly as this
+    /// run would (the weights are zeroed there too). 0 (default, as the reference): fed from
+    /// the start.
+    pub control_from_step: u64,
     // optimisation
     /// Total optimisation steps.
     pub steps: u64,
@@ -207,6 +217,7 @@ impl Default for TrainConfig {
             pose_offset_noise: 0.0,
             control_noise: 0.0,
             noise_floor_db: 0.0,
+            control_from_step: 0,
             steps: 80_000,
             lr: 1.5e-3,
             warmup: 3000,

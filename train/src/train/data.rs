@@ -170,6 +170,20 @@ pub fn apply_pose_noise(
     }
 }
 
+/// Sets the control window (every channel after the `seqlen` past poses) of every item and
+/// frame to zero: what a `--zero-control` run sees. No random draws.
+pub fn zero_control_window(b: &mut TrainBatch, seqlen: usize) {
+    let (past, frames, cond_dim) = (seqlen * b.pose_dim, b.frames, b.cond_dim);
+    for (_, row) in b
+        .cond
+        .chunks_exact_mut(frames.max(1))
+        .enumerate()
+        .filter(|(i, _)| i % cond_dim.max(1) >= past)
+    {
+        row.iter_mut().for_each(|v| *v = 0.0);
+    }
+}
+
 /// Adds one offset `k * N(0, 1)` per (item, pose channel) to that channel's value in every
 /// past-pose slot and frame of the item's window, drawn in (item, channel) order; no draws
 /// when `k` is 0. The poses are standardised, so `k` is in units of each channel's std.

@@ -98,3 +98,28 @@ pub fn init_params(
         steps,
     }
 }
+
+/// Sets to zero every weight by which the first RNN layer of a coupling reads the control
+/// window (speech and any style channel: the last `(seqlen + 1 + lookahead) * control_dim`
+/// inputs of each frame, after the past poses); returns whether any was not zero already.
+/// With these weights zero the control has no effect on the flow (`control_from_step`).
+pub fn zero_control_inputs(params: &mut FlowParams) -> bool {
+    let window = (params.seqlen + 1 + params.lookahead) * params.control_dim;
+    let gates = params.cell.gates() * params.hidden;
+    let mut changed = false;
+    for step in &mut params.steps {
+        let Some(first) = step.layers.first_mut() else {
+            continue;
+        };
+        // PyTorch's layout: `[gates * H, in]`, the control window the last `window` inputs.
+        let d_in = first.w_ih.len() / gates.max(1);
+        let from = d_in.saturating_sub(window);
+        for row in first.w_ih.chunks_exact_mut(d_in.max(1)) {
+            for w in &mut row[from..] {
+                changed |= *w != 0.0;
+                *w = 0.0;
+            }
+        }
+    }
+    changed
+}

@@ -25,8 +25,8 @@ mod step;
 pub use config::{Cell, InvConvInit, PriorKind, TrainConfig, TrainDevice};
 pub use data::{
     apply_control_noise, apply_noise_floor, apply_pose_dropout, apply_pose_noise,
-    apply_pose_offset_noise, mask_validation_batches, BatchSource, NoiseFloor, RandomSource,
-    TrainBatch, VALIDATION_MASK_SEED,
+    apply_pose_offset_noise, mask_validation_batches, zero_control_window, BatchSource, NoiseFloor,
+    RandomSource, TrainBatch, VALIDATION_MASK_SEED,
 };
 #[cfg(feature = "trainer")]
 pub use model::TrainFlow;

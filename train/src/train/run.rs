@@ -17,10 +17,10 @@ use super::checkpoint::{
 use super::config::{TrainConfig, TrainDevice};
 use super::data::{
     apply_control_noise, apply_noise_floor, apply_pose_dropout, apply_pose_noise,
-    apply_pose_offset_noise, mask_validation_batches, BatchSource, RandomSource, TrainBatch,
-    VALIDATION_MASK_SEED,
+    apply_pose_offset_noise, mask_validation_batches, zero_control_window, BatchSource,
+    RandomSource, TrainBatch, VALIDATION_MASK_SEED,
 };
-use super::init::init_params;
+use super::init::{init_params, zero_control_inputs};
 use super::model::{read, TrainFlow};
 use super::optim::{adam, clip_gradients, scheduled_lr};
 use super::step::{batch_tensors, loss_and_grads, model_from};
@@ -212,7 +212,10 @@ fn train_here(
         (model, optim, ck.step, Pcg32::from_state(ck.rng.0, ck.rng.1))
     } else {
         let mut rng = Pcg32::new(cfg.seed);
-        let params = init_params(cfg, pose_dim, control_dim, &mut rng);
+        let mut params = init_params(cfg, pose_dim, control_dim, &mut rng);
+        if cfg.control_from_step > 0 {
+            zero_control_inputs(&mut params);
+        }
         let model = model_from(&params, &vec![false; cfg.k], &dev);
         (model, adam(cfg), 0u64, rng)
     };
@@ -299,6 +302,15 @@ fn train_here(
         None
     };
     while step < cfg.steps {
+        if step == cfg.control_from_step && step > 0 {
+            // Where a twin's checkpoint is resumed, its control weights are its untrained
+            // initial ones; the control starts from zero weights, as in a run from scratch.
+            let mut params = model.to_params();
+            if zero_control_inputs(&mut params) {
+                model = model_from(&params, &model.initialised_flags(), &dev);
+            }
+            log.write(json!({"step": step, "event": "control_on"}))?;
+        }
         let mut batch = source.train_batch(&mut rng, cfg.batch_size);
         apply_pose_dropout(&mut batch, cfg.seqlen, cfg.pose_dropout, &mut rng);
         apply_pose_noise(&mut batch, cfg.seqlen, cfg.pose_noise, &step_std, &mut rng);
@@ -306,24 +318,30 @@ fn train_here(
         // The control the model sees has standard deviation `control_gain` (folded into the
         // scalers), so the noise is in units of each channel's std.
         let control_noise = cfg.control_noise * cfg.control_gain;
-        if let Some(floor) = &noise_floor {
-            apply_noise_floor(
+        if step < cfg.control_from_step {
+            // Before `control_from_step`: exactly what the `--zero-control` twin sees, with
+            // no random draws for the control's augmentations.
+            zero_control_window(&mut batch, cfg.seqlen);
+        } else {
+            if let Some(floor) = &noise_floor {
+                apply_noise_floor(
+                    &mut batch,
+                    cfg.seqlen,
+                    source.control_dim(),
+                    floor,
+                    cfg.noise_floor_db,
+                    &mut rng,
+                );
+            }
+            apply_control_noise(
                 &mut batch,
                 cfg.seqlen,
                 source.control_dim(),
-                floor,
-                cfg.noise_floor_db,
+                source.speech_channels(),
+                control_noise,
                 &mut rng,
             );
         }
-        apply_control_noise(
-            &mut batch,
-            cfg.seqlen,
-            source.control_dim(),
-            source.speech_channels(),
-            control_noise,
-            &mut rng,
-        );
         if !model.initialised() {
             let (x, c) = batch_tensors(&model, &batch, &dev)?;
             model.data_init(x, c);
