@@ -376,10 +376,21 @@ pub fn run_training(
     let run_data = RunData::new(data_dir, &ds, opts.zero_control);
     if opts.resume && RunData::path(run_dir).exists() {
         let old = RunData::load(run_dir)?;
-        if old.scalers != run_data.scalers || old.zero_control != run_data.zero_control {
+        if old.scalers != run_data.scalers {
             bail!(
                 "{}: the data changed since this run started (different scalers); start a new run",
                 data_dir.display()
+            );
+        }
+        // A `--zero-control` twin's run may go on with the control fed from
+        // `control_from_step` (until then the two runs are the same).
+        let twin_fed_later = old.zero_control && cfg.control_from_step > 0;
+        if old.zero_control != run_data.zero_control && !twin_fed_later {
+            bail!(
+                "{}: this run was started {} --zero-control; resume it the same way (or feed \
+                 a zeroed run's control from a step on with `control_from_step`)",
+                run_dir.display(),
+                if old.zero_control { "with" } else { "without" }
             );
         }
     }
