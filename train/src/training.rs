@@ -376,15 +376,22 @@ pub fn run_training(
     let run_data = RunData::new(data_dir, &ds, opts.zero_control);
     if opts.resume && RunData::path(run_dir).exists() {
         let old = RunData::load(run_dir)?;
-        if old.scalers != run_data.scalers {
+        // A `--zero-control` twin's run may go on with the control fed from
+        // `control_from_step` (until then the two runs are the same). Its control was zeros,
+        // so only the pose scalers must match (`control_gain` scales the control's).
+        let twin_fed_later = old.zero_control && cfg.control_from_step > 0;
+        let (a, b) = (&old.scalers, &run_data.scalers);
+        let same_scalers = if twin_fed_later {
+            a.pose_mean == b.pose_mean && a.pose_std == b.pose_std
+        } else {
+            a == b
+        };
+        if !same_scalers {
             bail!(
                 "{}: the data changed since this run started (different scalers); start a new run",
                 data_dir.display()
             );
         }
-        // A `--zero-control` twin's run may go on with the control fed from
-        // `control_from_step` (until then the two runs are the same).
-        let twin_fed_later = old.zero_control && cfg.control_from_step > 0;
         if old.zero_control != run_data.zero_control && !twin_fed_later {
             bail!(
                 "{}: this run was started {} --zero-control; resume it the same way (or feed \
