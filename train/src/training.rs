@@ -392,6 +392,21 @@ pub fn run_training(
                 data_dir.display()
             );
         }
+        let ckpt = run_dir.join(train::checkpoint::CHECKPOINT_FILE);
+        if twin_fed_later && ckpt.exists() {
+            // Its control weights are zeroed at the switch; past it they would stay the
+            // twin's untrained ones.
+            let ck = train::checkpoint::Checkpoint::load(&ckpt)?;
+            anyhow::ensure!(
+                ck.step <= cfg.control_from_step,
+                "{}: a --zero-control run at step {} cannot be fed from step {}: resume its \
+                 checkpoint of step {} or earlier",
+                run_dir.display(),
+                ck.step,
+                cfg.control_from_step,
+                cfg.control_from_step
+            );
+        }
         if old.zero_control != run_data.zero_control && !twin_fed_later {
             bail!(
                 "{}: this run was started {} --zero-control; resume it the same way (or feed \

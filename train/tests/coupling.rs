@@ -1,6 +1,7 @@
 //! The trainer can learn a speech-to-motion coupling at all (a regression test for the whole
 //! path: features, pose/feature alignment, standardisation, the control window, mirroring,
-//! gradients into the control weights, export and synthesis).
+//! gradients into the control weights, export and synthesis). On the same data: a zeroed
+//! run may be resumed with its control fed only from `control_from_step`, at or before it.
 //!
 //! Data made here, 24 files x 30 s: the audio is three steady tones (300, 1500 and 5000 Hz,
 //! one in each third of the 27 mel bands) over a faint noise floor, each tone's level drawn
@@ -326,4 +327,63 @@ fn trainer_learns_a_strong_audio_coupling() {
             "samples do not follow the audio: correlation {corr:.3}, ground truth {truth_corr:.3}"
         );
     }
+}
+
+#[test]
+fn a_zeroed_run_is_fed_only_from_its_switch() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    make_data(&data);
+    let cfg = TrainConfig {
+        k: 2,
+        batch_size: 4,
+        hidden: 8,
+        steps: 6,
+        log_every: 1,
+        val_every: 0,
+        checkpoint_every: 3,
+        sample_every: 0,
+        progress: false,
+        allow_missing_joints: true,
+        lookahead: 5,
+        ..TrainConfig::default()
+    };
+    let twin = tmp.path().join("twin");
+    let zeroed = TrainOptions {
+        zero_control: true,
+        ..TrainOptions::default()
+    };
+    run_training(&data, &twin, &cfg, &zeroed).unwrap();
+    let resume = TrainOptions {
+        resume: true,
+        ..TrainOptions::default()
+    };
+    // Fed without `control_from_step`: refused.
+    let e = run_training(&data, &twin, &cfg, &resume).unwrap_err();
+    assert!(
+        format!("{e:#}").contains("started with --zero-control"),
+        "{e:#}"
+    );
+    // Fed from step 3, but the twin's checkpoint is at step 6: refused.
+    let fed = TrainConfig {
+        control_from_step: 3,
+        ..cfg.clone()
+    };
+    let e = run_training(&data, &twin, &fed, &resume).unwrap_err();
+    assert!(
+        format!("{e:#}").contains("at step 6 cannot be fed from step 3"),
+        "{e:#}"
+    );
+    // Its step-3 checkpoint: fed from there on, and the run is then an ordinary fed run.
+    std::fs::copy(
+        twin.join("checkpoints/step_0000003.sgtrain"),
+        twin.join("checkpoint.sgtrain"),
+    )
+    .unwrap();
+    let s = run_training(&data, &twin, &fed, &resume).unwrap();
+    assert_eq!((s.start_step, s.final_step), (3, 6));
+    let log = std::fs::read_to_string(twin.join("log.jsonl")).unwrap();
+    assert!(log.contains(r#""event":"control_on""#), "{log}");
+    let run_data = std::fs::read_to_string(twin.join("data.json")).unwrap();
+    assert!(run_data.contains(r#""zero_control": false"#), "{run_data}");
 }
