@@ -169,24 +169,30 @@ fn reverse_invconv_init_starts_each_map_as_the_reversed_order() {
     assert!(format!("{e:#}").contains("`reverse`"), "{e:#}");
 }
 
-#[test]
-fn an_anneal_longer_than_the_run_is_refused() {
-    let cfg = TrainConfig::from_toml_str("lr_anneal = 1000\nsteps = 5000\n").unwrap();
+/// The error of `run_training` with `cfg` and `--steps steps` on a data folder that does not
+/// exist; asserts that no run folder was made (the refusal came before the data were read).
+fn refused_before_the_data(cfg: &TrainConfig, steps: u64) -> String {
     let opts = TrainOptions {
-        steps: Some(500),
+        steps: Some(steps),
         ..Default::default()
     };
     let dir = tempfile::tempdir().unwrap();
-    // Refused before the data are read: the folder does not exist.
     let e = run_training(
         &dir.path().join("no-data"),
         &dir.path().join("run"),
-        &cfg,
+        cfg,
         &opts,
     )
     .unwrap_err();
-    assert!(format!("{e:#}").contains("lr_anneal is 1000"), "{e:#}");
     assert!(!dir.path().join("run").exists());
+    format!("{e:#}")
+}
+
+#[test]
+fn an_anneal_longer_than_the_run_is_refused() {
+    let cfg = TrainConfig::from_toml_str("lr_anneal = 1000\nsteps = 5000\n").unwrap();
+    let e = refused_before_the_data(&cfg, 500);
+    assert!(e.contains("lr_anneal is 1000"), "{e}");
 }
 
 #[test]
@@ -194,23 +200,11 @@ fn control_fed_only_after_the_run_is_refused() {
     let cfg = TrainConfig::from_toml_str("control_from_step = 2500\nsteps = 5000\n").unwrap();
     assert_eq!(cfg.control_from_step, 2500);
     assert_eq!(TrainConfig::default().control_from_step, 0);
-    let opts = TrainOptions {
-        steps: Some(2500),
-        ..Default::default()
-    };
-    let dir = tempfile::tempdir().unwrap();
-    let e = run_training(
-        &dir.path().join("no-data"),
-        &dir.path().join("run"),
-        &cfg,
-        &opts,
-    )
-    .unwrap_err();
+    let e = refused_before_the_data(&cfg, 2500);
     assert!(
-        format!("{e:#}").contains("control_from_step is 2500 but the run has 2500 steps"),
-        "{e:#}"
+        e.contains("control_from_step is 2500 but the run has 2500 steps"),
+        "{e}"
     );
-    assert!(!dir.path().join("run").exists());
 }
 
 #[test]
