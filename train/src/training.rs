@@ -395,7 +395,9 @@ pub fn run_training(
         let ckpt = run_dir.join(train::checkpoint::CHECKPOINT_FILE);
         if twin_fed_later && ckpt.exists() {
             // Its control weights are zeroed at the switch; past it they would stay the
-            // twin's untrained ones.
+            // twin's untrained ones. Checked here, before data.json is rewritten as fed, so
+            // a refused resume leaves the twin resumable as it was (run() loads the
+            // checkpoint again).
             let ck = train::checkpoint::Checkpoint::load(&ckpt)?;
             anyhow::ensure!(
                 ck.step <= cfg.control_from_step,
