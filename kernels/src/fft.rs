@@ -62,7 +62,7 @@ pub fn hann_window_in_place(buf: &mut [f32], table: &[f32]) {
 
 /// `exp(-2πik/n)` for `k < n/2` as (re, im): (cos, -sin), from the quarter-wave table.
 #[inline]
-fn twiddle(table: &[f32], k: usize) -> (f32, f32) {
+pub(crate) fn twiddle(table: &[f32], k: usize) -> (f32, f32) {
     let q = table.len() - 1;
     if k <= q {
         (table[k], -table[q - k])
@@ -71,20 +71,30 @@ fn twiddle(table: &[f32], k: usize) -> (f32, f32) {
     }
 }
 
-/// In-place complex FFT of `buf.len() / 2` interleaved (re, im) points, for the real length
-/// `N = buf.len()`; `table` is [`fill_cos_table`]'s for that `N`.
+/// In-place complex FFT of the `m = buf.len() / 2` points `z[j] = x[2j] + i x[2j+1]` of the
+/// real frame `x = buf` (length `N`, a power of two >= 4); `table` is [`fill_cos_table`]'s
+/// for that `N`. The result is in split layout: `buf[..m]` holds the real parts of `Z`,
+/// `buf[m..]` the imaginary parts. (Packing the reals pairwise, splitting them into real and
+/// imaginary halves and the radix-2 bit reversal of the complex points are together one
+/// permutation of the `N` reals, the bit reversal over `log2 N` bits, done in place; the
+/// split halves give vector code contiguous real and imaginary lanes.)
 ///
 /// Radix-2 decimation in time, with the stages taken two at a time (one pass over the data
 /// per pair, and each twiddle looked up once per pass instead of once per butterfly). A pair
 /// does exactly the butterflies of its two radix-2 stages, with the same twiddles, so the
-/// result is the same bits as one radix-2 stage after another. On x86-64 with AVX2 (detected
-/// with `std`, else compiled in) the passes run in their vector form (`fft_stages`): 1024
-/// complex points in 5.3 us against 7.8 on a Zen 4.
+/// result is the same bits as one radix-2 stage after another. On x86-64 (with `std`) the
+/// AVX-512 form of the same butterflies runs where the CPU has it, else the AVX2 vector form
+/// of the stage pairs: every form gives the same bits.
 pub fn fft(buf: &mut [f32], table: &[f32]) {
     #[cfg(all(target_arch = "x86_64", feature = "std"))]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, the only feature `fft_avx2` is compiled with.
-        return unsafe { fft_avx2(buf, table) };
+    {
+        if crate::x86_64::fft::fft_avx512(buf, table) {
+            return;
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, the only feature `fft_avx2` is compiled with.
+            return unsafe { fft_avx2(buf, table) };
+        }
     }
     fft_stages::<{ cfg!(target_feature = "avx2") }>(buf, table)
 }
@@ -97,30 +107,29 @@ fn fft_avx2(buf: &mut [f32], table: &[f32]) {
     fft_stages::<true>(buf, table)
 }
 
-/// The FFT's passes. `VECTOR`: the stage pairs run over several values of `j` at a time in
-/// split re/im lanes and the bit reversal has no branch, for a CPU with vector units; without
-/// it, one butterfly at a time and a swap only where needed, which takes fewer instructions
-/// on a scalar core (on the emulated Cortex-M4F the vector form took 1.1% more instructions
-/// per int8 frame from PCM: 2,212,804 against 2,188 K). Both do the same arithmetic, so give
-/// the same bits.
+/// The FFT's passes. `VECTOR`: the stage pairs run over several values of `j` at a time and
+/// the bit reversal has no branch, for a CPU with vector units; without it, one butterfly at
+/// a time and a swap only where needed, which takes fewer instructions on a scalar core. Both
+/// do the same arithmetic, so give the same bits.
 #[inline(always)]
-fn fft_stages<const VECTOR: bool>(buf: &mut [f32], table: &[f32]) {
+pub(crate) fn fft_stages<const VECTOR: bool>(buf: &mut [f32], table: &[f32]) {
     let m = buf.len() / 2;
-    if m < 2 || table.len() != cos_table_len(buf.len()) {
+    if m < 2 || !buf.len().is_power_of_two() || table.len() != cos_table_len(buf.len()) {
         return;
     }
     if VECTOR {
-        bit_reverse_branch_free(buf, m);
+        bit_reverse_branch_free(buf);
     } else {
-        bit_reverse(buf, m);
+        bit_reverse(buf);
     }
+    let (re, im) = buf.split_at_mut(m);
     let mut len = 2;
     if m.trailing_zeros() % 2 == 1 {
-        radix2_stage(buf, table, len);
+        radix2_stage(re, im, table, len);
         len *= 2;
     }
     while 2 * len <= m {
-        radix2_stage_pair::<VECTOR>(buf, table, len);
+        radix2_stage_pair::<VECTOR>(re, im, table, len);
         len *= 4;
     }
 }
@@ -128,7 +137,7 @@ fn fft_stages<const VECTOR: bool>(buf: &mut [f32], table: &[f32]) {
 /// The twiddle `W_len^j = exp(-2πij / len)` of butterfly `j < len / 2` in the stage whose
 /// blocks hold `len` complex points: `W_N^(j N / len)`, an index below `N / 2`.
 #[inline(always)]
-fn stage_twiddle(table: &[f32], m: usize, len: usize, j: usize) -> (f32, f32) {
+pub(crate) fn stage_twiddle(table: &[f32], m: usize, len: usize, j: usize) -> (f32, f32) {
     twiddle(table, j * (2 * m / len))
 }
 
@@ -143,17 +152,17 @@ fn pair_twiddles(table: &[f32], m: usize, len: usize, j: usize) -> [(f32, f32); 
     ]
 }
 
-/// One radix-2 stage: blocks of `len` complex points.
-fn radix2_stage(buf: &mut [f32], table: &[f32], len: usize) {
-    let m = buf.len() / 2;
+/// One radix-2 stage on the split points (`re`, `im`): blocks of `len` complex points.
+fn radix2_stage(re: &mut [f32], im: &mut [f32], table: &[f32], len: usize) {
+    let m = re.len();
     let half = len / 2;
     for j in 0..half {
-        let (wr, wi) = stage_twiddle(table, m, len, j);
-        for block in buf.chunks_exact_mut(2 * len) {
-            let (p0, p1) = (2 * j, 2 * (j + half));
-            let (y0, y1) = bfly(point(block, p0), point(block, p1), (wr, wi));
-            set_point(block, p0, y0);
-            set_point(block, p1, y1);
+        let w = stage_twiddle(table, m, len, j);
+        for start in (0..m).step_by(len) {
+            let (p0, p1) = (start + j, start + j + half);
+            let (y0, y1) = bfly(point(re, im, p0), point(re, im, p1), w);
+            set_point(re, im, p0, y0);
+            set_point(re, im, p1, y1);
         }
     }
 }
@@ -162,63 +171,52 @@ fn radix2_stage(buf: &mut [f32], table: &[f32], len: usize) {
 /// block and `j < len / 2`, the four points `j`, `j + len/2`, `j + len` and `j + 3 len/2`
 /// go through their two first-stage butterflies and then their two second-stage ones.
 #[inline(always)]
-fn radix2_stage_pair<const VECTOR: bool>(buf: &mut [f32], table: &[f32], len: usize) {
-    let m = buf.len() / 2;
+fn radix2_stage_pair<const VECTOR: bool>(
+    re: &mut [f32],
+    im: &mut [f32],
+    table: &[f32],
+    len: usize,
+) {
+    let m = re.len();
     let half = len / 2;
     if !VECTOR || half < 4 {
         for j in 0..half {
             let w = pair_twiddles(table, m, len, j);
-            for block in buf.chunks_exact_mut(4 * len) {
-                let (p0, p1) = (2 * j, 2 * (j + half));
-                let (p2, p3) = (p0 + 2 * len, p1 + 2 * len);
-                let z = four_point(
-                    [
-                        point(block, p0),
-                        point(block, p1),
-                        point(block, p2),
-                        point(block, p3),
-                    ],
-                    w,
-                );
-                for (p, z) in [p0, p1, p2, p3].into_iter().zip(z) {
-                    set_point(block, p, z);
+            for start in (0..m).step_by(2 * len) {
+                let p = [0, half, len, len + half].map(|o| start + j + o);
+                let z = four_point(p.map(|i| point(re, im, i)), w);
+                for (i, z) in p.into_iter().zip(z) {
+                    set_point(re, im, i, z);
                 }
             }
         }
         return;
     }
     match half {
-        4 => stage_pair_lanes::<4>(buf, table, len),
-        _ => stage_pair_lanes::<LANES>(buf, table, len),
+        4 => stage_pair_lanes::<4>(re, im, table, len),
+        _ => stage_pair_lanes::<LANES>(re, im, table, len),
     }
 }
 
 /// [`radix2_stage_pair`] for `len / 2 >= L`: `L` values of `j` at a time (half is a power of
 /// two, so a multiple of L), their twiddles looked up once, then for every block the four
-/// quarters' points in split real/imaginary arrays, which the compiler turns into vector
+/// quarters' points, contiguous in the split layout, which the compiler turns into vector
 /// arithmetic.
 #[inline(always)]
-fn stage_pair_lanes<const L: usize>(buf: &mut [f32], table: &[f32], len: usize) {
-    let m = buf.len() / 2;
+fn stage_pair_lanes<const L: usize>(re: &mut [f32], im: &mut [f32], table: &[f32], len: usize) {
+    let m = re.len();
     let half = len / 2;
     for j0 in (0..half).step_by(L) {
         let mut w = [[[0f32; L]; 2]; 3];
         for t in 0..L {
-            for (wk, (re, im)) in w.iter_mut().zip(pair_twiddles(table, m, len, j0 + t)) {
-                wk[0][t] = re;
-                wk[1][t] = im;
+            for (wk, (wr, wi)) in w.iter_mut().zip(pair_twiddles(table, m, len, j0 + t)) {
+                wk[0][t] = wr;
+                wk[1][t] = wi;
             }
         }
-        for block in buf.chunks_exact_mut(4 * len) {
-            let (ab, cd) = block.split_at_mut(len * 2);
-            let (a, b) = ab.split_at_mut(len);
-            let (c, d) = cd.split_at_mut(len);
-            let lanes = 2 * j0..2 * (j0 + L);
-            let quarters = [a, b, c, d].map(|q| q.get_mut(lanes.clone()));
-            let [Some(a), Some(b), Some(c), Some(d)] = quarters else {
-                return;
-            };
-            four_point_lanes([a, b, c, d], &w);
+        for start in (0..m).step_by(2 * len) {
+            let at = [0, half, len, len + half].map(|o| start + j0 + o);
+            four_point_lanes(re, im, at, &w);
         }
     }
 }
@@ -226,44 +224,40 @@ fn stage_pair_lanes<const L: usize>(buf: &mut [f32], table: &[f32], len: usize) 
 /// `j` values per vectorised chunk of a stage pair: eight f32 lanes (AVX2, two NEON registers).
 const LANES: usize = 8;
 
-/// A stage pair's butterflies for `LANES` consecutive `j`: `q[i]` holds the interleaved
-/// (re, im) points `j0..j0 + LANES` of quarter `i` of a block; `w[k]` the twiddles of
-/// [`four_point`] as (re, im) lane arrays.
+/// A stage pair's butterflies for `L` consecutive `j`: quarter `i` of a block holds the
+/// points `at[i]..at[i] + L`; `w[k]` the twiddles of [`four_point`] as (re, im) lane arrays.
 #[inline(always)]
-fn four_point_lanes<const L: usize>(q: [&mut [f32]; 4], w: &[[[f32; L]; 2]; 3]) {
-    let mut re = [[0f32; L]; 4];
-    let mut im = [[0f32; L]; 4];
-    for (i, qi) in q.iter().enumerate() {
-        for (t, p) in qi.chunks_exact(2).take(L).enumerate() {
-            re[i][t] = p[0];
-            im[i][t] = p[1];
+fn four_point_lanes<const L: usize>(
+    re: &mut [f32],
+    im: &mut [f32],
+    at: [usize; 4],
+    w: &[[[f32; L]; 2]; 3],
+) {
+    let lanes = |v: &[f32], s: usize| -> [f32; L] {
+        let mut out = [0f32; L];
+        if let Some(src) = v.get(s..s + L) {
+            out.copy_from_slice(src);
         }
-    }
+        out
+    };
+    let r = at.map(|s| lanes(re, s));
+    let i = at.map(|s| lanes(im, s));
     let mut out_re = [[0f32; L]; 4];
     let mut out_im = [[0f32; L]; 4];
     for t in 0..L {
         let z = four_point(
-            [
-                (re[0][t], im[0][t]),
-                (re[1][t], im[1][t]),
-                (re[2][t], im[2][t]),
-                (re[3][t], im[3][t]),
-            ],
-            [
-                (w[0][0][t], w[0][1][t]),
-                (w[1][0][t], w[1][1][t]),
-                (w[2][0][t], w[2][1][t]),
-            ],
+            [0, 1, 2, 3].map(|q| (r[q][t], i[q][t])),
+            [0, 1, 2].map(|k| (w[k][0][t], w[k][1][t])),
         );
-        for (i, (zr, zi)) in z.into_iter().enumerate() {
-            out_re[i][t] = zr;
-            out_im[i][t] = zi;
+        for (q, (zr, zi)) in z.into_iter().enumerate() {
+            out_re[q][t] = zr;
+            out_im[q][t] = zi;
         }
     }
-    for (i, qi) in q.into_iter().enumerate() {
-        for (t, p) in qi.chunks_exact_mut(2).take(L).enumerate() {
-            p[0] = out_re[i][t];
-            p[1] = out_im[i][t];
+    for (q, s) in at.into_iter().enumerate() {
+        if let (Some(dr), Some(di)) = (re.get_mut(s..s + L), im.get_mut(s..s + L)) {
+            dr.copy_from_slice(&out_re[q]);
+            di.copy_from_slice(&out_im[q]);
         }
     }
 }
@@ -281,17 +275,18 @@ fn four_point(p: [(f32, f32); 4], w: [(f32, f32); 3]) -> [(f32, f32); 4] {
 }
 
 #[inline(always)]
-fn point(buf: &[f32], i: usize) -> (f32, f32) {
-    (buf[i], buf[i + 1])
+fn point(re: &[f32], im: &[f32], i: usize) -> (f32, f32) {
+    (re[i], im[i])
 }
 
 #[inline(always)]
-fn set_point(buf: &mut [f32], i: usize, (re, im): (f32, f32)) {
-    buf[i] = re;
-    buf[i + 1] = im;
+fn set_point(re: &mut [f32], im: &mut [f32], i: usize, (r, j): (f32, f32)) {
+    re[i] = r;
+    im[i] = j;
 }
 
-/// The butterfly: `(a + w b, a - w b)`.
+/// The butterfly: `(a + w b, a - w b)`. Every vector form computes these same products and
+/// sums in this order, unfused, so that all give the same bits.
 #[inline(always)]
 fn bfly(
     (ar, ai): (f32, f32),
@@ -303,64 +298,79 @@ fn bfly(
     ((ar + tr, ai + ti), (ar - tr, ai - ti))
 }
 
-/// Puts the `m` complex points in bit-reversed order.
-fn bit_reverse(buf: &mut [f32], m: usize) {
-    let (points, _) = buf.as_chunks_mut::<2>();
-    let shift = usize::BITS - m.trailing_zeros();
-    for i in 0..points.len().min(m) {
-        let j = i.reverse_bits() >> shift;
+/// `i` with its low `bits` bits reversed (`bits >= 1`).
+#[inline(always)]
+pub(crate) fn reverse_low_bits(i: usize, bits: u32) -> usize {
+    i.reverse_bits() >> (usize::BITS - bits)
+}
+
+/// Permutes the `N` reals so that each goes to its bit-reversed position (over `log2 N`
+/// bits): [`fft`]'s packing, split and bit reversal in one.
+fn bit_reverse(buf: &mut [f32]) {
+    let bits = buf.len().trailing_zeros();
+    for i in 0..buf.len() {
+        let j = reverse_low_bits(i, bits);
         if i < j {
-            points.swap(i, j);
+            buf.swap(i, j);
         }
     }
 }
 
 /// [`bit_reverse`] without a branch (on a fast core it would be mispredicted about every
-/// other point): both points rewritten, swapped only when `i < j` so each pair is swapped once.
+/// other element): both elements rewritten, swapped only when `i < j` so each pair is swapped
+/// once.
 #[inline(always)]
-fn bit_reverse_branch_free(buf: &mut [f32], m: usize) {
-    let (points, _) = buf.as_chunks_mut::<2>();
-    let shift = usize::BITS - m.trailing_zeros();
-    for i in 0..points.len().min(m) {
-        let j = (i.reverse_bits() >> shift).min(points.len() - 1);
-        let (a, b) = (points[i], points[j]);
+fn bit_reverse_branch_free(buf: &mut [f32]) {
+    let bits = buf.len().trailing_zeros();
+    let last = buf.len() - 1;
+    for i in 0..buf.len() {
+        let j = reverse_low_bits(i, bits).min(last);
+        let (a, b) = (buf[i], buf[j]);
         let swap = i < j;
-        points[i] = if swap { b } else { a };
-        points[j] = if swap { a } else { b };
+        buf[i] = if swap { b } else { a };
+        buf[j] = if swap { a } else { b };
     }
 }
 
-/// `|X[k]|^2` for `k = 0..=N/2` of the real signal whose samples were packed pairwise as
-/// complex values `z[j] = x[2j] + i x[2j+1]` and transformed by [`fft`] into `z` (`table` as
-/// for [`fft`]), written over `z` itself (no second buffer: RAM is scarce on a device):
-/// read bin `k` with [`power_at`]. Bins `k` and `N/2 - k` are made from the same two complex
-/// values, so each pair is computed together and stored where those values were.
+/// `|X[k]|^2` for `k = 0..=N/2` of the real signal whose samples [`fft`] transformed into
+/// `Z` (split layout, `table` as for [`fft`]), written over `z` itself (no second buffer:
+/// RAM is scarce on a device): bin `k` ends up at `z[k]` (`k < N/2` over the real parts,
+/// `N/2` over the first imaginary one; [`power_at`] reads it). Bins `k` and `N/2 - k` are
+/// made from the same two complex values, so each pair is computed together and stored where
+/// those values' real parts were.
 pub fn real_power_in_place(z: &mut [f32], table: &[f32]) {
+    #[cfg(all(target_arch = "x86_64", feature = "std"))]
+    if crate::x86_64::fft::real_power_avx512(z, table) {
+        return;
+    }
+    real_power_pairs(z, table, 1)
+}
+
+/// [`real_power_in_place`] for the bin pairs from `first` on (the vector form hands over
+/// the rest of its lanes here), plus bins `0` and `N/2`, which come from `Z[0]` alone.
+pub(crate) fn real_power_pairs(z: &mut [f32], table: &[f32], first: usize) {
     let m = z.len() / 2;
     if m < 2 || table.len() != cos_table_len(z.len()) {
         return;
     }
-    let (z0r, z0i) = (z[0], z[1]);
-    z[0] = (z0r + z0i) * (z0r + z0i);
-    z[1] = (z0r - z0i) * (z0r - z0i);
-    for k in 1..=m / 2 {
-        let (ar, ai) = (z[2 * k], z[2 * k + 1]);
-        let (cr, ci) = (z[2 * (m - k)], z[2 * (m - k) + 1]);
-        let pk = bin_power(table, k, (ar, ai), (cr, ci));
-        let pmk = bin_power(table, m - k, (cr, ci), (ar, ai));
-        z[2 * k] = pk;
-        z[2 * (m - k)] = pmk;
+    let (re, im) = z.split_at_mut(m);
+    let (z0r, z0i) = (re[0], im[0]);
+    re[0] = (z0r + z0i) * (z0r + z0i);
+    im[0] = (z0r - z0i) * (z0r - z0i);
+    for k in first.max(1)..=m / 2 {
+        let a = (re[k], im[k]);
+        let c = (re[m - k], im[m - k]);
+        let pk = bin_power(table, k, a, c);
+        let pmk = bin_power(table, m - k, c, a);
+        re[k] = pk;
+        re[m - k] = pmk;
     }
 }
 
 /// Bin `k` of [`real_power_in_place`]'s output (`k <= z.len() / 2`).
 #[inline]
 pub fn power_at(z: &[f32], k: usize) -> f32 {
-    if k == z.len() / 2 {
-        z[1]
-    } else {
-        z[2 * k]
-    }
+    z[k]
 }
 
 /// `|X[k]|^2` from `Z[k]` and `Z[m-k]`.
@@ -383,10 +393,11 @@ mod tests {
     /// The plain radix-2 FFT, one stage after another: what [`fft`] must equal bit for bit.
     fn fft_one_stage_at_a_time(buf: &mut [f32], table: &[f32]) {
         let m = buf.len() / 2;
-        bit_reverse(buf, m);
+        bit_reverse(buf);
+        let (re, im) = buf.split_at_mut(m);
         let mut len = 2;
         while len <= m {
-            radix2_stage(buf, table, len);
+            radix2_stage(re, im, table, len);
             len *= 2;
         }
     }
@@ -418,6 +429,32 @@ mod tests {
                 for (i, (a, b)) in got[..n].iter().zip(&want[..n]).enumerate() {
                     assert_eq!(a.to_bits(), b.to_bits(), "n {n} element {i}: {a} vs {b}");
                 }
+            }
+        }
+    }
+
+    /// The vector form of the power spectrum (where this CPU has one) against the portable
+    /// loop, bit for bit, over the whole buffer.
+    #[test]
+    fn every_form_of_the_power_spectrum_gives_the_same_bits() {
+        let mut state = 777u32;
+        let mut table = [0f32; 2049];
+        for n in [4usize, 16, 32, 64, 128, 2048, 4096, 8192] {
+            let table = &mut table[..cos_table_len(n)];
+            fill_cos_table(table);
+            let mut z = [0f32; 8192];
+            for v in z[..n].iter_mut() {
+                state ^= state << 13;
+                state ^= state >> 17;
+                state ^= state << 5;
+                *v = (state >> 8) as f32 / (1 << 23) as f32 - 1.0;
+            }
+            fft(&mut z[..n], table);
+            let mut portable = z;
+            real_power_in_place(&mut z[..n], table);
+            real_power_pairs(&mut portable[..n], table, 1);
+            for (i, (a, b)) in z[..n].iter().zip(&portable[..n]).enumerate() {
+                assert_eq!(a.to_bits(), b.to_bits(), "n {n} element {i}: {a} vs {b}");
             }
         }
     }

@@ -3,6 +3,8 @@
 
 mod avx2;
 mod avx512;
+#[cfg(feature = "std")]
+pub(crate) mod fft;
 
 use crate::Kernels;
 use core::arch::x86_64::{_mm_prefetch, _MM_HINT_T0, _MM_HINT_T1};

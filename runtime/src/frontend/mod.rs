@@ -131,7 +131,7 @@ pub use mel::mel_filter_weight;
 use mel::{fill_filters, for_each_filter_range, MelPoints};
 use ring::{source_index, Ring};
 use stylegestures_kernels::fft::{
-    cos_table_len, fft, fill_cos_table, hann_window_in_place, power_at, real_power_in_place,
+    cos_table_len, fft, fill_cos_table, hann_window_in_place, real_power_in_place,
 };
 
 // ---------------------------------------------------------------------------------------
@@ -264,10 +264,15 @@ impl<'a> MelFrontend<'a> {
                 "mel: push after finish (call reset first)",
             ));
         }
-        if !samples.iter().all(|x| x.is_finite()) {
-            return Err(Error::NonFinite);
-        }
-        if !samples.iter().all(|x| x.abs() <= MAX_SAMPLE) {
+        // One pass without early exit (it vectorises; NaN fails the comparison too), and
+        // only for bad input a second to tell which error it is.
+        let in_range = samples
+            .iter()
+            .fold(true, |ok, x| ok & (x.abs() <= MAX_SAMPLE));
+        if !in_range {
+            if !samples.iter().all(|x| x.is_finite()) {
+                return Err(Error::NonFinite);
+            }
             return Err(Error::BadConfig(
                 "mel: a PCM sample exceeds 1e6 in magnitude (samples are nominally in [-1, 1))",
             ));
@@ -362,18 +367,70 @@ impl<'a> MelFrontend<'a> {
     /// Mel power of each band from the frame's power spectrum (in `work`), floored and logged
     /// into `out`.
     fn apply_filters(&mut self) {
+        let power = &self.work[..self.cfg.n_bins().min(self.work.len())];
         let mut offset = 0;
-        for (out, range) in self.out.iter_mut().zip(self.ranges.chunks_exact(2)) {
-            let (start, len) = (range[0] as usize, range[1] as usize);
-            let w = &self.weights[offset..offset + len];
-            let p = (start..start + len).map(|k| power_at(self.work, k));
-            offset += len;
-            let mel: f32 = w.iter().zip(p).map(|(w, p)| w * p).sum();
-            *out = if mel > self.cfg.power_floor {
-                libm::logf(mel)
-            } else {
-                self.log_floor
-            };
+        let mut ranges = self.ranges.chunks_exact(2);
+        for outs in self.out.chunks_mut(FILTERS_AT_ONCE) {
+            // Per filter of the group: its weights and the powers of its bins.
+            let mut taps = [(&[][..], &[][..]); FILTERS_AT_ONCE];
+            for (tap, range) in taps.iter_mut().zip(&mut ranges).take(outs.len()) {
+                let (start, len) = (range[0] as usize, range[1] as usize);
+                let w = self.weights.get(offset..offset + len).unwrap_or(&[]);
+                *tap = (w, power.get(start..start + w.len()).unwrap_or(&[]));
+                offset += len;
+            }
+            let mut sums = [0f32; FILTERS_AT_ONCE];
+            filter_sums(&taps[..outs.len()], &mut sums);
+            for (out, &mel) in outs.iter_mut().zip(&sums) {
+                *out = if mel > self.cfg.power_floor {
+                    libm::logf(mel)
+                } else {
+                    self.log_floor
+                };
+            }
+        }
+    }
+}
+
+/// Filters summed side by side by [`filter_sums`]. One on a 32-bit Arm core: an in-order
+/// core gains nothing from the interleaving.
+#[cfg(not(target_arch = "arm"))]
+const FILTERS_AT_ONCE: usize = 4;
+#[cfg(target_arch = "arm")]
+const FILTERS_AT_ONCE: usize = 1;
+
+/// `sum_t w[t] * p[t]` of each filter's (weights, powers) into `sums`, each in bin order from
+/// the first bin (so the same bits as one filter after another). A group of four is summed
+/// interleaved: the bins all four have as four independent chains, which a core with
+/// out-of-order execution overlaps where one filter's chain alone waits on each addition
+/// (the slices cut to that length, so the loop has no bounds checks); then each filter's
+/// remaining bins.
+#[inline]
+fn filter_sums(taps: &[(&[f32], &[f32])], sums: &mut [f32]) {
+    let [(w0, p0), (w1, p1), (w2, p2), (w3, p3)] = taps else {
+        for ((w, p), sum) in taps.iter().zip(sums.iter_mut()) {
+            *sum = w.iter().zip(*p).map(|(w, p)| w * p).sum();
+        }
+        return;
+    };
+    let common = [w0, p0, w1, p1, w2, p2, w3, p3]
+        .iter()
+        .map(|v| v.len())
+        .min()
+        .unwrap_or(0);
+    let (mut s0, mut s1, mut s2, mut s3) = (0f32, 0f32, 0f32, 0f32);
+    let (a0, b0, a1, b1) = (&w0[..common], &p0[..common], &w1[..common], &p1[..common]);
+    let (a2, b2, a3, b3) = (&w2[..common], &p2[..common], &w3[..common], &p3[..common]);
+    for t in 0..common {
+        s0 += a0[t] * b0[t];
+        s1 += a1[t] * b1[t];
+        s2 += a2[t] * b2[t];
+        s3 += a3[t] * b3[t];
+    }
+    for ((w, p), (sum, s)) in taps.iter().zip(sums.iter_mut().zip([s0, s1, s2, s3])) {
+        *sum = s;
+        for (w, p) in w[common..].iter().zip(&p[common..]) {
+            *sum += w * p;
         }
     }
 }
