@@ -2,10 +2,10 @@
 
 use burn::module::Module;
 use burn::nn::Linear;
-use burn::tensor::activation::sigmoid;
 use burn::tensor::{Device, Tensor};
 use stylegestures_weights::{CellType, CouplingScale};
 
+use super::sigmoid::sigmoid;
 use super::{tensor1, tensor2, transpose, FusedRnn, Ids};
 use stylegestures::flow::params::StepParams;
 

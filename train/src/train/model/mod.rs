@@ -26,6 +26,7 @@ use stylegestures::flow::params::{FlowParams, StepParams};
 mod coupling;
 mod layers;
 mod rnn;
+mod sigmoid;
 pub use coupling::Coupling;
 pub use layers::{ActNorm, InvConv};
 pub use rnn::FusedRnn;

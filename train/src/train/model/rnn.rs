@@ -1,10 +1,10 @@
 //! The fused LSTM / GRU layer of the couplings (see the parent module).
 
 use burn::module::{Module, Param};
-use burn::tensor::activation::sigmoid;
 use burn::tensor::{Device, Tensor};
 use stylegestures_weights::CellType;
 
+use super::sigmoid::sigmoid;
 use super::{read, tensor1, tensor2, transpose, Ids};
 use stylegestures::flow::params::RnnParams;
 
