@@ -344,6 +344,23 @@ fn inspect_and_bench_report_the_model() {
     ] {
         assert!(v[k].as_f64().is_some_and(|x| x > 0.0), "{k} in {json}");
     }
+    // The front end alone, under its own input name.
+    let front = run_ok(exe().args([
+        "bench",
+        "--input",
+        "front-end",
+        "--frames",
+        "20",
+        "--warmup",
+        "2",
+        "--json",
+    ]));
+    let f: serde_json::Value = serde_json::from_str(&front).unwrap();
+    assert_eq!(f["input"], "front-end", "{front}");
+    assert!(
+        f["per_frame_ms_median"].as_f64().is_some_and(|x| x > 0.0),
+        "{front}"
+    );
     // A random model of a reference size, on every kernel variant: one object each.
     let json = run_ok(exe().args([
         "bench",

@@ -112,6 +112,19 @@ pub enum BenchInput {
     Pcm,
     /// One standardised control frame straight into the flow.
     Control,
+    /// One hop of PCM through the log-mel front end alone (no flow): the front end's share
+    /// of a `pcm` frame.
+    FrontEnd,
+}
+
+impl BenchInput {
+    fn name(self) -> &'static str {
+        match self {
+            BenchInput::Pcm => "pcm",
+            BenchInput::Control => "control",
+            BenchInput::FrontEnd => "front-end",
+        }
+    }
 }
 
 /// Timing figures of one benchmark run.
@@ -134,7 +147,7 @@ impl BenchResult {
         let d = &model.blob().dims;
         json!({
             "kernels": self.kernels,
-            "input": match self.input { BenchInput::Pcm => "pcm", BenchInput::Control => "control" },
+            "input": self.input.name(),
             "frames": self.frames,
             "per_frame_ms_median": self.per_frame_ms_median,
             "per_frame_ms_p10": self.per_frame_ms_p10,
@@ -160,7 +173,8 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 }
 
 /// Times `frames` generated frames (after `warmup` more), each from random input: one hop
-/// of noise PCM, or one random standardised control frame.
+/// of noise PCM, or one random standardised control frame; or `frames` hops of the front end
+/// alone.
 pub fn bench(
     model: &Model<'_>,
     input: BenchInput,
@@ -168,6 +182,10 @@ pub fn bench(
     warmup: usize,
 ) -> Result<BenchResult> {
     let s = *model.sizes();
+    if input == BenchInput::FrontEnd {
+        let times = front_end_times(model, frames, warmup)?;
+        return Ok(result(model, input, frames, times));
+    }
     let mut rng = Pcg32::new(99);
     let mut spare = None;
     let mut control = vec![0f32; s.control];
@@ -188,14 +206,14 @@ pub fn bench(
             // The input is made before the clock starts.
             match input {
                 BenchInput::Control => control.iter_mut().for_each(|c| *c = rng.normal(&mut spare)),
-                BenchInput::Pcm => pcm
+                BenchInput::Pcm | BenchInput::FrontEnd => pcm
                     .iter_mut()
                     .for_each(|v| *v = 0.1 * rng.normal(&mut spare)),
             }
             let t0 = Instant::now();
             match input {
                 BenchInput::Control => synth.push_control(&control, &mut sink),
-                BenchInput::Pcm => synth.push_pcm(&pcm, &mut sink),
+                BenchInput::Pcm | BenchInput::FrontEnd => synth.push_pcm(&pcm, &mut sink),
             }
             .map_err(|e| anyhow!("{e}"))?;
             let dt = t0.elapsed().as_secs_f64() * 1e3;
@@ -209,10 +227,49 @@ pub fn bench(
         }
         Ok(())
     })?;
+    Ok(result(model, input, frames, times))
+}
+
+/// Milliseconds per hop of noise PCM through the model's log-mel front end alone, each hop
+/// completing one mel frame (after `warmup` hops, and after the first frames, which wait for
+/// the centred window's second half).
+fn front_end_times(model: &Model<'_>, frames: usize, warmup: usize) -> Result<Vec<f64>> {
+    use stylegestures_runtime::frontend::MelFrontend;
+    let cfg = *model.mel_config();
+    let mut arena = vec![0f32; MelFrontend::arena_len(&cfg).map_err(|e| anyhow!("{e}"))?];
+    let mut front = MelFrontend::new(cfg, &mut arena).map_err(|e| anyhow!("{e}"))?;
+    let mut rng = Pcg32::new(99);
+    let mut spare = None;
+    let mut pcm = vec![0f32; cfg.hop];
+    let mut emitted = 0usize;
+    let mut times = Vec::with_capacity(frames);
+    let mut pushes = 0usize;
+    while times.len() < frames {
+        pcm.iter_mut()
+            .for_each(|v| *v = 0.1 * rng.normal(&mut spare));
+        let before = emitted;
+        let t0 = Instant::now();
+        front
+            .push(&pcm, &mut |_| emitted += 1)
+            .map_err(|e| anyhow!("{e}"))?;
+        let dt = t0.elapsed().as_secs_f64() * 1e3;
+        pushes += 1;
+        if emitted > before && pushes > warmup + cfg.n_fft / cfg.hop.max(1) + 1 {
+            times.push(dt);
+        }
+        if pushes > 10 * (frames + warmup) + 1000 {
+            anyhow::bail!("the front end stopped producing frames");
+        }
+    }
+    Ok(times)
+}
+
+/// The figures of `times` (ms per frame, in any order).
+fn result(model: &Model<'_>, input: BenchInput, frames: usize, mut times: Vec<f64>) -> BenchResult {
     times.sort_by(|a, b| a.total_cmp(b));
     let median = percentile(&times, 0.5);
     let frame_ms = 1000.0 / model.blob().features.fps as f64;
-    Ok(BenchResult {
+    BenchResult {
         kernels: model.kernels().name(),
         input,
         frames,
@@ -222,7 +279,7 @@ pub fn bench(
         real_time_factor: median / frame_ms,
         arena_bytes: model.arena_len() * 4,
         weights_bytes: model.weight_bytes(),
-    })
+    }
 }
 
 /// The wrapping sum of `b` as little-endian 64-bit words (the tail bytes one by one): every

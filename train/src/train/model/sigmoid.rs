@@ -71,14 +71,16 @@ impl<B: Backend + SigmoidKeepingOutput, C: CheckpointStrategy> SigmoidKeepingOut
             }
         }
 
-        match KeptOutput.prepare::<C>([x.node()]).compute_bound().stateful() {
+        match KeptOutput
+            .prepare::<C>([x.node()])
+            .compute_bound()
+            .stateful()
+        {
             OpsKind::Tracked(prep) => {
                 let output = B::sigmoid_keeping_output(x.into_primitive());
                 prep.finish(output.clone(), output)
             }
-            OpsKind::UnTracked(prep) => {
-                prep.finish(B::sigmoid_keeping_output(x.into_primitive()))
-            }
+            OpsKind::UnTracked(prep) => prep.finish(B::sigmoid_keeping_output(x.into_primitive())),
         }
     }
 }
@@ -124,7 +126,12 @@ mod tests {
             let grads = (y.clone() * w.clone()).sum().backward();
             let g = x.grad(&grads).expect("a gradient");
             let bits = |t: Tensor<1>| -> Vec<u32> {
-                t.into_data().try_to_vec::<f32>().unwrap().iter().map(|v| v.to_bits()).collect()
+                t.into_data()
+                    .try_to_vec::<f32>()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.to_bits())
+                    .collect()
             };
             (bits(y.inner()), bits(g))
         };
