@@ -667,7 +667,7 @@ fn run(cli: Cli) -> Result<()> {
                 };
                 out!("{out}");
             } else {
-                out!("frames {frames} after {warmup} warm-up, input {input:?}, one thread; weight bytes {}, arena bytes {}; algorithmic latency {:.0} ms (look-ahead {} frames, plus the front end's half window and hop)", m.weight_bytes(), m.arena_len() * 4, stylegestures::flow::stream::latency_ms(&m), m.sizes().lookahead);
+                out!("frames {frames} after {warmup} warm-up, input {}, one thread; weight bytes {}, arena bytes {}; algorithmic latency {:.0} ms (look-ahead {} frames, plus the front end's half window and hop)", input.name(), m.weight_bytes(), m.arena_len() * 4, stylegestures::flow::stream::latency_ms(&m), m.sizes().lookahead);
                 out!("reading the model's {} bytes once takes {:.4} ms here ({:.1} GB/s): the floor under a frame, which reads every weight once", floor.bytes, floor.ms, floor.gb_per_s());
             }
         }

@@ -118,7 +118,8 @@ pub enum BenchInput {
 }
 
 impl BenchInput {
-    fn name(self) -> &'static str {
+    /// The name `--input` takes.
+    pub fn name(self) -> &'static str {
         match self {
             BenchInput::Pcm => "pcm",
             BenchInput::Control => "control",
