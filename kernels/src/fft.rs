@@ -62,7 +62,7 @@ pub fn hann_window_in_place(buf: &mut [f32], table: &[f32]) {
 
 /// `exp(-2πik/n)` for `k < n/2` as (re, im): (cos, -sin), from the quarter-wave table.
 #[inline]
-pub(crate) fn twiddle(table: &[f32], k: usize) -> (f32, f32) {
+fn twiddle(table: &[f32], k: usize) -> (f32, f32) {
     let q = table.len() - 1;
     if k <= q {
         (table[k], -table[q - k])
@@ -112,7 +112,7 @@ fn fft_avx2(buf: &mut [f32], table: &[f32]) {
 /// a time and a swap only where needed, which takes fewer instructions on a scalar core. Both
 /// do the same arithmetic, so give the same bits.
 #[inline(always)]
-pub(crate) fn fft_stages<const VECTOR: bool>(buf: &mut [f32], table: &[f32]) {
+fn fft_stages<const VECTOR: bool>(buf: &mut [f32], table: &[f32]) {
     let m = buf.len() / 2;
     if m < 2 || !buf.len().is_power_of_two() || table.len() != cos_table_len(buf.len()) {
         return;

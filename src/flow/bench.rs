@@ -183,10 +183,14 @@ pub fn bench(
     warmup: usize,
 ) -> Result<BenchResult> {
     let s = *model.sizes();
-    if input == BenchInput::FrontEnd {
-        let times = front_end_times(model, frames, warmup)?;
-        return Ok(result(model, input, frames, times));
-    }
+    let from_pcm = match input {
+        BenchInput::Pcm => true,
+        BenchInput::Control => false,
+        BenchInput::FrontEnd => {
+            let times = front_end_times(model, frames, warmup)?;
+            return Ok(result(model, input, frames, times));
+        }
+    };
     let mut rng = Pcg32::new(99);
     let mut spare = None;
     let mut control = vec![0f32; s.control];
@@ -205,16 +209,16 @@ pub fn bench(
         while times.len() < frames {
             let before = generated.get();
             // The input is made before the clock starts.
-            match input {
-                BenchInput::Control => control.iter_mut().for_each(|c| *c = rng.normal(&mut spare)),
-                BenchInput::Pcm | BenchInput::FrontEnd => pcm
-                    .iter_mut()
-                    .for_each(|v| *v = 0.1 * rng.normal(&mut spare)),
+            if from_pcm {
+                noise_pcm(&mut pcm, &mut rng, &mut spare);
+            } else {
+                control.iter_mut().for_each(|c| *c = rng.normal(&mut spare));
             }
             let t0 = Instant::now();
-            match input {
-                BenchInput::Control => synth.push_control(&control, &mut sink),
-                BenchInput::Pcm | BenchInput::FrontEnd => synth.push_pcm(&pcm, &mut sink),
+            if from_pcm {
+                synth.push_pcm(&pcm, &mut sink)
+            } else {
+                synth.push_control(&control, &mut sink)
             }
             .map_err(|e| anyhow!("{e}"))?;
             let dt = t0.elapsed().as_secs_f64() * 1e3;
@@ -246,8 +250,7 @@ fn front_end_times(model: &Model<'_>, frames: usize, warmup: usize) -> Result<Ve
     let mut times = Vec::with_capacity(frames);
     let mut pushes = 0usize;
     while times.len() < frames {
-        pcm.iter_mut()
-            .for_each(|v| *v = 0.1 * rng.normal(&mut spare));
+        noise_pcm(&mut pcm, &mut rng, &mut spare);
         let before = emitted;
         let t0 = Instant::now();
         front
@@ -263,6 +266,11 @@ fn front_end_times(model: &Model<'_>, frames: usize, warmup: usize) -> Result<Ve
         }
     }
     Ok(times)
+}
+
+/// Fills one hop of the benchmarks' PCM: Gaussian noise at 0.1 of full scale.
+fn noise_pcm(pcm: &mut [f32], rng: &mut Pcg32, spare: &mut Option<f32>) {
+    pcm.iter_mut().for_each(|v| *v = 0.1 * rng.normal(spare));
 }
 
 /// The figures of `times` (ms per frame, in any order).

@@ -19,15 +19,20 @@ const MAX_N: usize = 4096;
 /// Smallest: 16 rows of 16 columns for the bit reversal's tiles.
 const MIN_N: usize = 256;
 
+/// Whether the vector path takes a frame of `n` samples with this cosine table: a power of
+/// two in [`MIN_N`]..=[`MAX_N`], the table made for it, and a CPU with AVX-512 F.
+fn takes(n: usize, table: &[f32]) -> bool {
+    (MIN_N..=MAX_N).contains(&n)
+        && n.is_power_of_two()
+        && table.len() == cos_table_len(n)
+        && std::is_x86_feature_detected!("avx512f")
+}
+
 /// [`crate::fft::fft`] on a CPU with AVX-512 F, for a frame it takes; `false` (nothing done)
 /// otherwise.
 pub(crate) fn fft_avx512(buf: &mut [f32], table: &[f32]) -> bool {
     let n = buf.len();
-    if !(MIN_N..=MAX_N).contains(&n)
-        || !n.is_power_of_two()
-        || table.len() != cos_table_len(n)
-        || !std::is_x86_feature_detected!("avx512f")
-    {
+    if !takes(n, table) {
         return false;
     }
     // SAFETY: the CPU has AVX-512 F, the only feature `fft_split` is compiled with.
@@ -45,12 +50,7 @@ pub(crate) fn fft_avx512(buf: &mut [f32], table: &[f32]) -> bool {
 /// [`crate::fft::real_power_in_place`] on a CPU with AVX-512 F, for a frame it takes;
 /// `false` (nothing done) otherwise.
 pub(crate) fn real_power_avx512(z: &mut [f32], table: &[f32]) -> bool {
-    let n = z.len();
-    if !(MIN_N..=MAX_N).contains(&n)
-        || !n.is_power_of_two()
-        || table.len() != cos_table_len(n)
-        || !std::is_x86_feature_detected!("avx512f")
-    {
+    if !takes(z.len(), table) {
         return false;
     }
     // SAFETY: the CPU has AVX-512 F, the only feature `power_split` is compiled with.
