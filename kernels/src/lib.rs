@@ -388,7 +388,23 @@ pub(crate) fn int_rows4(
         return;
     };
     arrange(xq);
-    let xq = &xq[..];
+    int_rows4_quantised(values, scales, xq, x_scale, y, accumulate, dot, dot4)
+}
+
+/// The row loop of [`int_rows4`] on activations already quantised (and arranged) into `xq`
+/// with scale `x_scale`: a variant with its own loop for some rows hands the rest here.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn int_rows4_quantised(
+    values: &[u8],
+    scales: &[u8],
+    xq: &[i16],
+    x_scale: f32,
+    y: &mut [f32],
+    accumulate: bool,
+    dot: impl Fn(&[u8], &[i16]) -> i32,
+    dot4: impl Fn([&[u8]; 4], &[i16]) -> [i32; 4],
+) {
     let cols = xq.len();
     if cols == 0 {
         y.iter_mut().for_each(|v| store(v, 0.0, accumulate));

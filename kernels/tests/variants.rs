@@ -244,9 +244,13 @@ fn int8_matrix(rows: usize, cols: usize, seed: u64) -> (Vec<u8>, Vec<u8>, Vec<f3
 
 #[test]
 fn int8_every_variant_is_bit_identical_to_scalar() {
-    // 16 and 37 rows: AVX-512's groups of sixteen, then of four, then single rows.
-    for rows in ROWS.into_iter().chain([16, 37]) {
-        for cols in COLS.into_iter().chain([4096, 8192 + 33]) {
+    // 16, 37 and 48 rows: AVX-512's groups of sixteen, then of four, then single rows; 192
+    // to 257 columns: its sixteen-row path's last register counts and the first long row.
+    for rows in ROWS.into_iter().chain([16, 37, 48]) {
+        for cols in COLS
+            .into_iter()
+            .chain([192, 255, 256, 257, 4096, 8192 + 33])
+        {
             let (q, sb, s) = int8_matrix(rows, cols, 5 + cols as u64);
             let x: Vec<f32> = values(cols, 6 + rows as u64)
                 .iter()
@@ -356,20 +360,25 @@ fn activation_quantisation_error_is_bounded() {
 
 #[test]
 fn non_finite_activations_give_nan_rows_in_int8() {
-    let (q, sb, _) = int8_matrix(2, 5, 9);
-    let mut scratch = [0i16; 5];
-    for k in Kernels::available() {
-        let mut y = [0f32; 2];
-        k.matvec_i8(
-            &q,
-            &sb,
-            &[1.0, 2.0, f32::NAN, 0.0, 1.0],
-            &mut scratch,
-            &mut y,
-            false,
-        )
-        .unwrap();
-        assert!(y.iter().all(|v| v.is_nan()), "{}", k.name());
+    // 2 rows (the four-row path's single rows) and 18 (AVX-512's sixteen-row path too).
+    for rows in [2, 18] {
+        let (q, sb, _) = int8_matrix(rows, 5, 9);
+        let mut scratch = [0i16; 5];
+        for k in Kernels::available() {
+            for accumulate in [false, true] {
+                let mut y = vec![0f32; rows];
+                k.matvec_i8(
+                    &q,
+                    &sb,
+                    &[1.0, 2.0, f32::NAN, 0.0, 1.0],
+                    &mut scratch,
+                    &mut y,
+                    accumulate,
+                )
+                .unwrap();
+                assert!(y.iter().all(|v| v.is_nan()), "{} {rows} rows", k.name());
+            }
+        }
     }
 }
 

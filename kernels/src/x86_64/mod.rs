@@ -3,6 +3,7 @@
 
 mod avx2;
 mod avx512;
+mod avx512_int8;
 #[cfg(feature = "std")]
 pub(crate) mod fft;
 
@@ -58,7 +59,7 @@ pub(crate) fn avx512() -> Option<Kernels> {
         name: "avx512",
         f32: avx512::matvec_f32,
         f16: avx512::matvec_f16,
-        i8: avx512::matvec_i8,
+        i8: avx512_int8::matvec_i8,
         lstm: avx512::lstm_cell,
         gru: avx512::gru_cell,
     })
@@ -70,7 +71,7 @@ pub(crate) fn avx512vnni() -> Option<Kernels> {
         name: "avx512vnni",
         f32: avx512::matvec_f32,
         f16: avx512::matvec_f16,
-        i8: avx512::matvec_i8_vnni,
+        i8: avx512_int8::matvec_i8_vnni,
         lstm: avx512::lstm_cell,
         gru: avx512::gru_cell,
     })

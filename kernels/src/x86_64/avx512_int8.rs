@@ -1,0 +1,503 @@
+//! AVX-512 int8 dots: weights widened to i16 against the 13-bit activations, multiplied and
+//! added pairwise through `vpmaddwd` + add or, with VNNI, `vpdpwssd`. Rows of at most 256
+//! columns go sixteen at a time with the activations in registers; longer rows four at a
+//! time. Every path gives the scalar reference's bits.
+
+use super::prefetch_ahead;
+use crate::{int_rows4, int_rows4_quantised, quantize_activations};
+use core::arch::x86_64::*;
+
+pub(super) fn matvec_i8(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    // SAFETY: only reachable through `super::avx512()` / `avx512vnni()`, which checked that
+    // the CPU has AVX-512 F, BW and VL.
+    unsafe { rows_i8(values, scales, x, xq, y, accumulate) }
+}
+
+pub(super) fn matvec_i8_vnni(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    // SAFETY: only reachable through `super::avx512vnni()`, which checked AVX-512 F, BW, VL
+    // and VNNI.
+    unsafe { rows_i8_vnni(values, scales, x, xq, y, accumulate) }
+}
+
+/// `acc + w * x` for the 32 int8 weights at `p` widened to i16, pairwise: `vpmaddwd` then
+/// `vpaddd`.
+///
+/// # Safety
+/// 32 bytes from `p` are readable, and the CPU has AVX-512 F and BW.
+#[target_feature(enable = "avx512f,avx512bw")]
+#[inline]
+unsafe fn mac_madd(acc: __m512i, p: *const u8, x: __m512i) -> __m512i {
+    // SAFETY: the caller's guarantee.
+    let w = _mm512_cvtepi8_epi16(unsafe { _mm256_loadu_si256(p.cast()) });
+    _mm512_add_epi32(acc, _mm512_madd_epi16(w, x))
+}
+
+/// As [`mac_madd`] with only the weights of lanes in `k` read (the others zero).
+///
+/// # Safety
+/// The bytes of the lanes in `k` are readable, and the CPU has AVX-512 F and BW.
+#[target_feature(enable = "avx512f,avx512bw")]
+#[inline]
+unsafe fn mac_madd_masked(acc: __m512i, p: *const u8, k: __mmask32, x: __m512i) -> __m512i {
+    // SAFETY: the caller's guarantee; masked-off lanes are not read.
+    let w = _mm512_cvtepi8_epi16(unsafe { _mm256_maskz_loadu_epi8(k, p.cast()) });
+    _mm512_add_epi32(acc, _mm512_madd_epi16(w, x))
+}
+
+/// `acc + w * x` for the 32 int8 weights at `p`, through the `vpdpwssd` intrinsic: for the
+/// four-row dots, whose loop-carried sums LLVM leaves as they are written, and whose loads
+/// it schedules better than the assembly forms below allow.
+///
+/// # Safety
+/// 32 bytes from `p` are readable, and the CPU has AVX-512 F, BW and VNNI.
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+#[inline]
+unsafe fn mac_vnni_intrinsic(acc: __m512i, p: *const u8, x: __m512i) -> __m512i {
+    // SAFETY: the caller's guarantee.
+    let w = _mm512_cvtepi8_epi16(unsafe { _mm256_loadu_si256(p.cast()) });
+    _mm512_dpwssd_epi32(acc, w, x)
+}
+
+/// As [`mac_vnni_intrinsic`] with only the weights of lanes in `k` read (the others zero).
+///
+/// # Safety
+/// The bytes of the lanes in `k` are readable, and the CPU has AVX-512 F, BW and VNNI.
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+#[inline]
+unsafe fn mac_vnni_intrinsic_masked(
+    acc: __m512i,
+    p: *const u8,
+    k: __mmask32,
+    x: __m512i,
+) -> __m512i {
+    // SAFETY: the caller's guarantee; masked-off lanes are not read.
+    let w = _mm512_cvtepi8_epi16(unsafe { _mm256_maskz_loadu_epi8(k, p.cast()) });
+    _mm512_dpwssd_epi32(acc, w, x)
+}
+
+// The VNNI forms for the sixteen-row dot of short rows are assembly, load and widening
+// included, for two reasons. LLVM's machine combiner splits chains of `vpdpwssd` into `vpmaddwd` + `vpaddd` (a shorter critical path,
+// twice the vector instructions in loops bound by their throughput); and with the
+// multiply-add alone opaque, its scheduler hoisted the sixteen-row loop's weight loads above
+// them all and spilled the widened weights to the stack. Not `pure`: the blocks keep their
+// order, each row's loads next to its multiply-adds.
+
+/// `acc + w * x` for the 32 int8 weights at `p` widened to i16, pairwise, in one
+/// multiply-add: VNNI's `vpdpwssd`.
+///
+/// # Safety
+/// 32 bytes from `p` are readable, and the CPU has AVX-512 F, BW and VNNI.
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+#[inline]
+unsafe fn mac_vnni(acc: __m512i, p: *const u8, x: __m512i) -> __m512i {
+    let mut acc = acc;
+    let _w: __m512i;
+    // SAFETY: the caller's guarantee: 32 readable bytes at `p`, and the features.
+    unsafe {
+        core::arch::asm!(
+            "vpmovsxbw {w:z}, ymmword ptr [{p}]",
+            "vpdpwssd {acc:z}, {w:z}, {x:z}",
+            p = in(reg) p,
+            w = out(zmm_reg) _w,
+            acc = inout(zmm_reg) acc,
+            x = in(zmm_reg) x,
+            options(readonly, nostack, preserves_flags),
+        );
+    }
+    acc
+}
+
+/// As [`mac_vnni`] with only the weights of lanes in `k` read (the others zero).
+///
+/// # Safety
+/// The bytes of the lanes in `k` are readable, and the CPU has AVX-512 F, BW and VNNI.
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+#[inline]
+unsafe fn mac_vnni_masked(acc: __m512i, p: *const u8, k: __mmask32, x: __m512i) -> __m512i {
+    let mut acc = acc;
+    let (_b, _w): (__m256i, __m512i);
+    // SAFETY: the caller's guarantee; the masked byte load (`vmovdqu8`, AVX-512 fault
+    // suppression) reads only the lanes in `k` and zeroes the others.
+    unsafe {
+        core::arch::asm!(
+            "vmovdqu8 {b:y} {{{k}}}{{z}}, ymmword ptr [{p}]",
+            "vpmovsxbw {w:z}, {b:y}",
+            "vpdpwssd {acc:z}, {w:z}, {x:z}",
+            p = in(reg) p,
+            k = in(kreg) k,
+            b = out(ymm_reg) _b,
+            w = out(zmm_reg) _w,
+            acc = inout(zmm_reg) acc,
+            x = in(zmm_reg) x,
+            options(readonly, nostack, preserves_flags),
+        );
+    }
+    acc
+}
+
+/// The lane sums of four accumulators, `[sum(a[0]), .., sum(a[3])]`, by interleaving them
+/// (about a third of the instructions of four separate reductions, which short rows feel).
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn reduce4(a: [__m512i; 4]) -> [i32; 4] {
+    // Per 128-bit lane: [a0 a1 a0 a1] and [a2 a3 a2 a3] halves summed, then [a0 a1 a2 a3].
+    let s01 = _mm512_add_epi32(
+        _mm512_unpacklo_epi32(a[0], a[1]),
+        _mm512_unpackhi_epi32(a[0], a[1]),
+    );
+    let s23 = _mm512_add_epi32(
+        _mm512_unpacklo_epi32(a[2], a[3]),
+        _mm512_unpackhi_epi32(a[2], a[3]),
+    );
+    let s = _mm512_add_epi32(
+        _mm512_unpacklo_epi64(s01, s23),
+        _mm512_unpackhi_epi64(s01, s23),
+    );
+    // The four 128-bit lanes summed.
+    let h = _mm256_add_epi32(_mm512_castsi512_si256(s), _mm512_extracti64x4_epi64::<1>(s));
+    let q = _mm_add_epi32(_mm256_castsi256_si128(h), _mm256_extracti128_si256::<1>(h));
+    let mut out = [0i32; 4];
+    // SAFETY: `out` is 16 writable bytes; storeu needs no alignment.
+    unsafe { _mm_storeu_si128(out.as_mut_ptr().cast(), q) };
+    out
+}
+
+/// The lane sums of sixteen accumulators as one vector, lane r the sum of `a[r]`: a
+/// transposing tree of 45 instructions (against 52 for four [`reduce4`]s, whose sums then
+/// still go one at a time through the scalar epilogue).
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn reduce16(a: [__m512i; 16]) -> __m512i {
+    // Per 128-bit lane, pairs of rows interleaved: [a0+a2, b0+b2, a1+a3, b1+b3].
+    let p: [__m512i; 8] = core::array::from_fn(|i| {
+        let (a, b) = (a[2 * i], a[2 * i + 1]);
+        _mm512_add_epi32(_mm512_unpacklo_epi32(a, b), _mm512_unpackhi_epi32(a, b))
+    });
+    // Per 128-bit lane, four rows' partial sums in order.
+    let q: [__m512i; 4] = core::array::from_fn(|j| {
+        let (a, b) = (p[2 * j], p[2 * j + 1]);
+        _mm512_add_epi32(_mm512_unpacklo_epi64(a, b), _mm512_unpackhi_epi64(a, b))
+    });
+    // Sum the four 128-bit lanes of each q while packing them: lane j of the result is
+    // rows 4j..4j+3.
+    let lanes = |a: __m512i, b: __m512i| {
+        _mm512_add_epi32(
+            _mm512_shuffle_i32x4::<0x88>(a, b),
+            _mm512_shuffle_i32x4::<0xDD>(a, b),
+        )
+    };
+    lanes(lanes(q[0], q[1]), lanes(q[2], q[3]))
+}
+
+/// The epilogue of sixteen rows: `out = t * (scale * x_scale)` (or `out +=`), the scalar
+/// loop's operations per lane. Group `g`'s scales are bytes `64 g .. 64 g + 64` of `scales`.
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn store16(out: &mut [f32], t: __m512, scales: &[u8], g: usize, x_scale: __m512, accumulate: bool) {
+    let (Some(s), true) = (scales.get(64 * g..64 * g + 64), out.len() == 16) else {
+        return;
+    };
+    // SAFETY: `s` is 64 bytes and `out` 16 f32; unaligned loads and stores.
+    unsafe {
+        let mut d = _mm512_mul_ps(
+            t,
+            _mm512_mul_ps(_mm512_loadu_ps(s.as_ptr().cast()), x_scale),
+        );
+        if accumulate {
+            d = _mm512_add_ps(_mm512_loadu_ps(out.as_ptr()), d);
+        }
+        _mm512_storeu_ps(out.as_mut_ptr(), d);
+    }
+}
+
+/// Sixteen rows' running sums `acc` over one segment of at most `32 $nc` columns starting at
+/// `$rows` (row r at `$rows + r * $stride`), the segment's activations in `$xv`; `$tail`
+/// masks the last chunk. A macro rather than a function so that it inlines into its
+/// caller's target features (an `#[inline]` function with arrays of sums was called, the
+/// arrays copied through memory); written out per row so that the sums stay in registers.
+/// The caller vouches that every enabled lane is inside its row of the weights.
+macro_rules! segment16 {
+    ($mac:ident, $mac_masked:ident, $acc:expr, $rows:expr, $stride:expr, $xv:expr, $nc:expr, $tail:expr) => {{
+        let (acc, rows, stride, xv, tail): (
+            [__m512i; 16],
+            *const u8,
+            usize,
+            &[__m512i; $nc],
+            __mmask32,
+        ) = ($acc, $rows, $stride, $xv, $tail);
+        let dot = |r: usize, mut a: __m512i| {
+            let row = rows.wrapping_add(r * stride);
+            for (k, &x) in xv.iter().enumerate() {
+                if k % 2 == 0 {
+                    prefetch_ahead(row.wrapping_add(32 * k));
+                }
+                // SAFETY: the enabled lanes are inside this row (the caller's guarantee).
+                a = unsafe {
+                    if k + 1 == $nc {
+                        $mac_masked(a, row.add(32 * k), tail, x)
+                    } else {
+                        $mac(a, row.add(32 * k), x)
+                    }
+                };
+            }
+            a
+        };
+        [
+            dot(0, acc[0]),
+            dot(1, acc[1]),
+            dot(2, acc[2]),
+            dot(3, acc[3]),
+            dot(4, acc[4]),
+            dot(5, acc[5]),
+            dot(6, acc[6]),
+            dot(7, acc[7]),
+            dot(8, acc[8]),
+            dot(9, acc[9]),
+            dot(10, acc[10]),
+            dot(11, acc[11]),
+            dot(12, acc[12]),
+            dot(13, acc[13]),
+            dot(14, acc[14]),
+            dot(15, acc[15]),
+        ]
+    }};
+}
+
+/// Four rows' unreduced sums against one block of `xq` (the activations loaded once for the
+/// four rows), through the multiply-accumulate `$mac`: 64 columns per step, then the rest
+/// 32 at a time through masked loads (the last `n % 32` lanes masked off). A macro so that it
+/// inlines into each caller's target features.
+macro_rules! dot4_sums {
+    ($mac:ident, $mac_masked:ident, $rows:expr, $xq:expr) => {{
+        let (rows, xq): ([&[u8]; 4], &[i16]) = ($rows, $xq);
+        let n = rows.iter().fold(xq.len(), |n, r| n.min(r.len()));
+        let xp = xq.as_ptr();
+        let rp = rows.map(|r| r.as_ptr());
+        let mut acc = [_mm512_setzero_si512(); 4];
+        // A second accumulator per row for the second half of each line, so that each
+        // row's two multiply-adds per step do not wait on each other.
+        let mut acc2 = [_mm512_setzero_si512(); 4];
+        let mut c = 0;
+        // 64 columns (one cache line of each row) per step: one prefetch per line.
+        while c + 64 <= n {
+            // SAFETY: c + 64 <= n: 64 i16 of `xq` and 64 bytes of each row from c are in
+            // bounds.
+            let (x0, x1) = unsafe {
+                (
+                    _mm512_loadu_si512(xp.add(c).cast()),
+                    _mm512_loadu_si512(xp.add(c + 32).cast()),
+                )
+            };
+            for ((a, a2), p) in acc.iter_mut().zip(acc2.iter_mut()).zip(rp) {
+                prefetch_ahead(p.wrapping_add(c));
+                // SAFETY: as above.
+                unsafe {
+                    *a = $mac(*a, p.add(c), x0);
+                    *a2 = $mac(*a2, p.add(c + 32), x1);
+                }
+            }
+            c += 64;
+        }
+        while c < n {
+            let k: __mmask32 = if n - c >= 32 {
+                u32::MAX
+            } else {
+                (1u32 << (n - c)) - 1
+            };
+            // SAFETY: only the lanes in bounds (c + 32 <= n, or the n - c < 32 left) are
+            // enabled; masked-off lanes are not read (AVX-512 fault suppression).
+            let xv = unsafe { _mm512_maskz_loadu_epi16(k, xp.add(c)) };
+            for (a, p) in acc.iter_mut().zip(rp) {
+                // SAFETY: as above, for the same columns of each row.
+                *a = unsafe { $mac_masked(*a, p.add(c), k, xv) };
+            }
+            c += 32;
+        }
+        // Exact: i32 sums of one block cannot overflow (see INT_BLOCK).
+        let sums: [__m512i; 4] = core::array::from_fn(|r| _mm512_add_epi32(acc[r], acc2[r]));
+        sums
+    }};
+}
+
+/// The int8 matrix of one AVX-512 variant, `$rows`, with the multiply-accumulates of its
+/// sixteen-row path (`$mac`, `$mac_masked`) and of its four-row dots (`$mac4`,
+/// `$mac4_masked`): `$dot`, the exact i32 sum of one row against one block of `xq`, `$dot4`,
+/// four rows' sums (the activations loaded once for the four rows; 64 columns per step, then
+/// the rest 32 at a time through masked loads), and `$short`, sixteen short rows.
+macro_rules! int8_dots {
+    ($features:literal, $mac:ident, $mac_masked:ident, $mac4:ident, $mac4_masked:ident, $dot:ident, $dot4:ident, $rows:ident, $short:ident) => {
+        /// The int8 matrix: rows of at most [`SHORT_ROW`] columns sixteen at a time through
+        /// `$short`; longer rows, and the last `rows % 16`, four at a time through `$dot4`.
+        #[target_feature(enable = $features)]
+        #[inline]
+        fn $rows(
+            values: &[u8],
+            scales: &[u8],
+            x: &[f32],
+            xq: &mut [i16],
+            y: &mut [f32],
+            accumulate: bool,
+        ) {
+            let cols = x.len();
+            if cols == 0 || cols > SHORT_ROW || y.len() < 16 {
+                return int_rows4(
+                    values,
+                    scales,
+                    x,
+                    xq,
+                    y,
+                    accumulate,
+                    |_| {},
+                    |r, x| $dot(r, x),
+                    |r, x| $dot4(r, x),
+                );
+            }
+            let Some(x_scale) = quantize_activations(x, xq) else {
+                y.iter_mut().for_each(|v| *v = f32::NAN);
+                return;
+            };
+            let xq = &xq[..cols];
+            let sixteen = y.len() / 16 * 16;
+            let (y16, y_rest) = y.split_at_mut(sixteen);
+            let (v16, v_rest) = values.split_at(sixteen * cols);
+            let (s16, s_rest) = scales.split_at(sixteen * 4);
+            match cols.div_ceil(32) {
+                1 => $short::<1>(v16, s16, xq, x_scale, y16, accumulate),
+                2 => $short::<2>(v16, s16, xq, x_scale, y16, accumulate),
+                3 => $short::<3>(v16, s16, xq, x_scale, y16, accumulate),
+                4 => $short::<4>(v16, s16, xq, x_scale, y16, accumulate),
+                5 => $short::<5>(v16, s16, xq, x_scale, y16, accumulate),
+                6 => $short::<6>(v16, s16, xq, x_scale, y16, accumulate),
+                7 => $short::<7>(v16, s16, xq, x_scale, y16, accumulate),
+                _ => $short::<8>(v16, s16, xq, x_scale, y16, accumulate),
+            }
+            int_rows4_quantised(
+                v_rest,
+                s_rest,
+                xq,
+                x_scale,
+                y_rest,
+                accumulate,
+                |r, x| $dot(r, x),
+                |r, x| $dot4(r, x),
+            );
+        }
+
+        /// Rows of `xq.len()` columns, more than `32 (NC - 1)` and at most `32 NC <= SHORT_ROW`,
+        /// sixteen at a time with the activations in `NC` registers for the whole matrix:
+        /// per row only its weights' loads and multiply-adds, then per sixteen rows one
+        /// [`reduce16`] and a vector epilogue (the four-row dot's reduction and scalar
+        /// epilogue cost as much as the products on rows this short). The same integer sums
+        /// and float operations per row as [`int_rows4_quantised`], so the same bits.
+        /// `y.len()` is a multiple of 16, and `values` and `scales` hold its rows.
+        #[target_feature(enable = $features)]
+        #[inline]
+        fn $short<const NC: usize>(
+            values: &[u8],
+            scales: &[u8],
+            xq: &[i16],
+            x_scale: f32,
+            y: &mut [f32],
+            accumulate: bool,
+        ) {
+            let n = xq.len();
+            if n <= 32 * (NC - 1)
+                || n > 32 * NC
+                || values.len() < y.len() * n
+                || scales.len() < y.len() * 4
+            {
+                return;
+            }
+            let tail: __mmask32 = u32::MAX >> (32 * NC - n);
+            // SAFETY: chunk k's enabled lanes are columns 32k .. min(32k + 32, n) of `xq`, in
+            // bounds; masked-off lanes are not read.
+            let x_regs: [__m512i; NC] = core::array::from_fn(|k| unsafe {
+                _mm512_maskz_loadu_epi16(
+                    if k + 1 == NC { tail } else { u32::MAX },
+                    xq.as_ptr().add(32 * k),
+                )
+            });
+            let xs = _mm512_set1_ps(x_scale);
+            for (g, out) in y.chunks_exact_mut(16).enumerate() {
+                // Rows 16 g .. 16 g + 16 (in `values`, checked above): every enabled lane is
+                // inside its row.
+                let rows = values.as_ptr().wrapping_add(g * 16 * n);
+                let acc = segment16!(
+                    $mac,
+                    $mac_masked,
+                    [_mm512_setzero_si512(); 16],
+                    rows,
+                    n,
+                    &x_regs,
+                    NC,
+                    tail
+                );
+                // 0 + sum (as the scalar loop's first block), then the epilogue.
+                store16(
+                    out,
+                    _mm512_cvtepi32_ps(reduce16(acc)),
+                    scales,
+                    g,
+                    xs,
+                    accumulate,
+                );
+            }
+        }
+
+        #[target_feature(enable = $features)]
+        #[inline]
+        fn $dot(row: &[u8], xq: &[i16]) -> i32 {
+            // Only the last rows % 4 of a matrix come here: one code path is worth the
+            // three redundant streams.
+            $dot4([row, row, row, row], xq)[0]
+        }
+
+        #[target_feature(enable = $features)]
+        #[inline]
+        fn $dot4(rows: [&[u8]; 4], xq: &[i16]) -> [i32; 4] {
+            reduce4(dot4_sums!($mac4, $mac4_masked, rows, xq))
+        }
+    };
+}
+
+/// Rows of at most this many columns go sixteen at a time with their activations in (at
+/// most eight) registers. Longer rows gained nothing from sixteen at a time: their four-row
+/// dots are bound by the multiply-adds, not by the reduction and epilogue.
+const SHORT_ROW: usize = 256;
+
+int8_dots!(
+    "avx512f,avx512bw,avx512vl",
+    mac_madd,
+    mac_madd_masked,
+    mac_madd,
+    mac_madd_masked,
+    dot_i8,
+    dot4_i8,
+    rows_i8,
+    short_rows_i8
+);
+int8_dots!(
+    "avx512f,avx512bw,avx512vl,avx512vnni",
+    mac_vnni,
+    mac_vnni_masked,
+    mac_vnni_intrinsic,
+    mac_vnni_intrinsic_masked,
+    dot_i8_vnni,
+    dot4_i8_vnni,
+    rows_i8_vnni,
+    short_rows_i8_vnni
+);
