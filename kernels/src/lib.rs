@@ -86,6 +86,8 @@ pub(crate) type IntKernel = fn(
 pub(crate) type LstmKernel = fn(gates: &[f32], c: &mut [f32], h: &mut [f32]);
 /// One GRU cell update (lengths checked by the caller).
 pub(crate) type GruKernel = fn(gi: &[f32], gh: &[f32], h: &mut [f32]);
+/// The wrapping sum of bytes as little-endian u64 words (see [`Kernels::sum_words`]).
+pub(crate) type SumKernel = fn(bytes: &[u8]) -> u64;
 
 /// One variant: a name, a matrix-vector kernel per weight type, and the recurrent cells.
 #[derive(Clone, Copy)]
@@ -96,6 +98,7 @@ pub struct Kernels {
     i8: IntKernel,
     lstm: LstmKernel,
     gru: GruKernel,
+    sum_words: SumKernel,
 }
 
 impl core::fmt::Debug for Kernels {
@@ -119,6 +122,7 @@ impl Kernels {
         i8: scalar::matvec_i8,
         lstm: scalar::lstm_cell,
         gru: scalar::gru_cell,
+        sum_words: scalar::sum_words,
     };
 
     /// The fastest variant this CPU runs: by run-time detection with `std`, else by the
@@ -204,6 +208,15 @@ impl Kernels {
 }
 
 impl Kernels {
+    /// The wrapping sum of `bytes` as little-endian 64-bit words, the last `len % 8` bytes
+    /// added one by one: every byte read once, at the speed of the widest loads the variant
+    /// has. Every variant gives the same value (wrapping addition does not depend on the
+    /// order). For measuring how fast this machine reads a model's bytes: the floor under a
+    /// frame, which reads every weight once.
+    pub fn sum_words(&self, bytes: &[u8]) -> u64 {
+        (self.sum_words)(bytes)
+    }
+
     /// LSTM step from the gate pre-activations `gates` (i, f, g, o; 4H) for the state `c`,
     /// `h` (H each): `c' = s(f) c + s(i) tanh(g)`, `h' = s(o) tanh(c')`.
     pub fn lstm_cell(&self, gates: &[f32], c: &mut [f32], h: &mut [f32]) -> Result<(), ShapeError> {

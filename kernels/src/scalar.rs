@@ -132,3 +132,37 @@ pub(crate) fn lstm_cell(gates: &[f32], c: &mut [f32], h: &mut [f32]) {
 pub(crate) fn gru_cell(gi: &[f32], gh: &[f32], h: &mut [f32]) {
     gru_cell_with(gi, gh, h, nonlinear::sigmoid, nonlinear::tanh)
 }
+
+/// See [`crate::Kernels::sum_words`]: eight independent lanes, which the compiler vectorises
+/// for whatever the build targets.
+pub fn sum_words(bytes: &[u8]) -> u64 {
+    let mut lanes = [0u64; 8];
+    let mut lines = bytes.chunks_exact(64);
+    for line in &mut lines {
+        for (l, w) in lanes.iter_mut().zip(line.chunks_exact(8)) {
+            *l = l.wrapping_add(u64::from_le_bytes([
+                w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7],
+            ]));
+        }
+    }
+    sum_tail(
+        lines.remainder(),
+        lanes.iter().fold(0, |a, &l| a.wrapping_add(l)),
+    )
+}
+
+/// `sum` plus the words, then the single bytes, of a tail of fewer than 64 bytes: the SIMD
+/// variants' tail too.
+pub(crate) fn sum_tail(tail: &[u8], sum: u64) -> u64 {
+    let mut words = tail.chunks_exact(8);
+    let mut sum = sum;
+    for w in &mut words {
+        sum = sum.wrapping_add(u64::from_le_bytes([
+            w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7],
+        ]));
+    }
+    words
+        .remainder()
+        .iter()
+        .fold(sum, |a, &b| a.wrapping_add(b as u64))
+}

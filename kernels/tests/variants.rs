@@ -529,3 +529,30 @@ fn recurrent_cells_of_every_variant_match_the_reference() {
         );
     }
 }
+
+/// The word sum every variant gives is the plain definition's, for every length up to a few
+/// of the widest steps and at every alignment (the SIMD loops' steps, lines and tails).
+#[test]
+fn sum_words_is_the_same_everywhere() {
+    let bytes: Vec<u8> = (0..1200u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
+        .collect();
+    for start in 0..8 {
+        for len in (0..700).chain([1100, 1192 - start]) {
+            let b = &bytes[start..start + len];
+            let words = b.chunks_exact(8);
+            let tail: u64 = words.remainder().iter().map(|&v| v as u64).sum();
+            let want = words.fold(tail, |a, w| {
+                a.wrapping_add(u64::from_le_bytes(w.try_into().unwrap()))
+            });
+            for k in Kernels::available() {
+                assert_eq!(
+                    k.sum_words(b),
+                    want,
+                    "{} from {start}, {len} bytes",
+                    k.name()
+                );
+            }
+        }
+    }
+}

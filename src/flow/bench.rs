@@ -7,7 +7,7 @@ use anyhow::{anyhow, Result};
 use serde_json::json;
 use std::time::Instant;
 use stylegestures_runtime::rng::Pcg32;
-use stylegestures_runtime::Model;
+use stylegestures_runtime::{Kernels, Model};
 use stylegestures_weights::{CellType, PadMode, Prior};
 
 /// The reference shapes: 45 pose and 27 control features, 5 past poses, 20 future control
@@ -291,20 +291,6 @@ fn result(model: &Model<'_>, input: BenchInput, frames: usize, mut times: Vec<f6
     }
 }
 
-/// The wrapping sum of `b` as little-endian 64-bit words (the tail bytes one by one): every
-/// byte read once, in a loop that vectorises.
-fn word_sum(b: &[u8]) -> u64 {
-    let mut lanes = [0u64; 8];
-    let mut words = b.chunks_exact(64);
-    for c in &mut words {
-        for (l, w) in lanes.iter_mut().zip(c.chunks_exact(8)) {
-            *l = l.wrapping_add(u64::from_le_bytes(w.try_into().unwrap_or([0; 8])));
-        }
-    }
-    let tail: u64 = words.remainder().iter().map(|&v| v as u64).sum();
-    lanes.iter().fold(tail, |a, &l| a.wrapping_add(l))
-}
-
 /// How fast this machine reads a model's bytes once: the floor under a frame, which reads
 /// every weight once (from whichever cache or memory holds that many bytes).
 #[derive(Debug, Clone, Copy)]
@@ -320,15 +306,18 @@ impl ReadFloor {
     }
 }
 
-/// Times reading `bytes` once (summing them as 64-bit words, which vectorises), best of
-/// `passes` after as many warm-up passes, so that it is the machine's speed for a buffer of
-/// that size, as the model's frames find it.
+/// Times reading `bytes` once (summing them as 64-bit words with the widest loads this CPU
+/// has, [`Kernels::sum_words`]), best of `passes` after as many warm-up passes, so that it is
+/// the machine's speed for a buffer of that size, as the model's frames find it. (Until
+/// 2026-12-22 the sum was compiled for the baseline x86-64, 16-byte loads: that loop ran at
+/// 45-66 GB/s on the Zen 4 guest, where 64-byte loads read the same megabytes at 73-90.)
 pub fn read_floor(bytes: &[u8], passes: usize) -> ReadFloor {
     let passes = passes.max(1);
+    let kernels = Kernels::best();
     let mut best = f64::INFINITY;
     for i in 0..2 * passes {
         let t0 = Instant::now();
-        std::hint::black_box(word_sum(std::hint::black_box(bytes)));
+        std::hint::black_box(kernels.sum_words(std::hint::black_box(bytes)));
         if i >= passes {
             best = best.min(t0.elapsed().as_secs_f64() * 1e3);
         }
@@ -353,7 +342,7 @@ mod tests {
             for i in 0..n {
                 let mut b = vec![0u8; n];
                 b[i] = 1;
-                assert_ne!(word_sum(&b), 0, "byte {i} of {n}");
+                assert_ne!(Kernels::best().sum_words(&b), 0, "byte {i} of {n}");
             }
         }
     }

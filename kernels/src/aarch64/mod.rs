@@ -20,6 +20,7 @@ pub(crate) fn neon() -> Option<Kernels> {
         i8: neon::matvec_i8,
         lstm: neon::lstm_cell,
         gru: neon::gru_cell,
+        sum_words: crate::scalar::sum_words,
     })
 }
 
@@ -38,5 +39,6 @@ pub(crate) fn neon_dotprod() -> Option<Kernels> {
         i8: dotprod::matvec_i8,
         lstm: neon::lstm_cell,
         gru: neon::gru_cell,
+        sum_words: crate::scalar::sum_words,
     })
 }

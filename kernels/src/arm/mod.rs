@@ -17,5 +17,6 @@ pub(crate) fn dsp() -> Option<Kernels> {
         i8: dsp::matvec_i8,
         lstm: crate::scalar::lstm_cell,
         gru: crate::scalar::gru_cell,
+        sum_words: crate::scalar::sum_words,
     })
 }

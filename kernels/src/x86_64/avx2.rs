@@ -198,3 +198,31 @@ fn lstm_cell_vectorised(gates: &[f32], c: &mut [f32], h: &mut [f32]) {
 fn gru_cell_vectorised(gi: &[f32], gh: &[f32], h: &mut [f32]) {
     gru_cell_with(gi, gh, h, sigmoid, tanh)
 }
+
+pub(super) fn sum_words(bytes: &[u8]) -> u64 {
+    // SAFETY: only reachable through `super::avx2()`, which checked AVX2.
+    unsafe { sum_words_ymm(bytes) }
+}
+
+/// Four 32-byte loads per step into four accumulators of four u64 lanes.
+#[target_feature(enable = "avx2")]
+fn sum_words_ymm(bytes: &[u8]) -> u64 {
+    let mut acc = [_mm256_setzero_si256(); 4];
+    let mut blocks = bytes.chunks_exact(128);
+    for block in &mut blocks {
+        let p = block.as_ptr();
+        for (k, a) in acc.iter_mut().enumerate() {
+            // SAFETY: `block` is 128 bytes: bytes 32k .. 32k + 32 are in it; unaligned load.
+            *a = _mm256_add_epi64(*a, unsafe { _mm256_loadu_si256(p.add(32 * k).cast()) });
+        }
+    }
+    let s = _mm256_add_epi64(
+        _mm256_add_epi64(acc[0], acc[1]),
+        _mm256_add_epi64(acc[2], acc[3]),
+    );
+    let mut lanes = [0u64; 4];
+    // SAFETY: `lanes` is 32 writable bytes; storeu needs no alignment.
+    unsafe { _mm256_storeu_si256(lanes.as_mut_ptr().cast(), s) };
+    let sum = lanes.iter().fold(0u64, |a, &l| a.wrapping_add(l));
+    scalar::sum_tail(blocks.remainder(), sum)
+}

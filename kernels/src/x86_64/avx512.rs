@@ -142,3 +142,33 @@ fn lstm_cell_vectorised(gates: &[f32], c: &mut [f32], h: &mut [f32]) {
 fn gru_cell_vectorised(gi: &[f32], gh: &[f32], h: &mut [f32]) {
     gru_cell_with(gi, gh, h, sigmoid, tanh)
 }
+
+pub(super) fn sum_words(bytes: &[u8]) -> u64 {
+    // SAFETY: only reachable through `super::avx512()` / `avx512vnni()`, which checked
+    // AVX-512 F.
+    unsafe { sum_words_zmm(bytes) }
+}
+
+/// Four 64-byte loads per step into four accumulators of eight u64 lanes.
+#[target_feature(enable = "avx512f")]
+fn sum_words_zmm(bytes: &[u8]) -> u64 {
+    let mut acc = [_mm512_setzero_si512(); 4];
+    let mut blocks = bytes.chunks_exact(256);
+    for block in &mut blocks {
+        let p = block.as_ptr();
+        for (k, a) in acc.iter_mut().enumerate() {
+            // SAFETY: `block` is 256 bytes: bytes 64k .. 64k + 64 are in it; unaligned load.
+            *a = _mm512_add_epi64(*a, unsafe { _mm512_loadu_si512(p.add(64 * k).cast()) });
+        }
+    }
+    let mut lines = blocks.remainder().chunks_exact(64);
+    for line in &mut lines {
+        // SAFETY: `line` is 64 bytes.
+        acc[0] = _mm512_add_epi64(acc[0], unsafe { _mm512_loadu_si512(line.as_ptr().cast()) });
+    }
+    let s = _mm512_add_epi64(
+        _mm512_add_epi64(acc[0], acc[1]),
+        _mm512_add_epi64(acc[2], acc[3]),
+    );
+    scalar::sum_tail(lines.remainder(), _mm512_reduce_add_epi64(s) as u64)
+}

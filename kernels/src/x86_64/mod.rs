@@ -50,6 +50,7 @@ pub(crate) fn avx2() -> Option<Kernels> {
         i8: avx2::matvec_i8,
         lstm: avx2::lstm_cell,
         gru: avx2::gru_cell,
+        sum_words: avx2::sum_words,
     })
 }
 
@@ -62,6 +63,7 @@ pub(crate) fn avx512() -> Option<Kernels> {
         i8: avx512_int8::matvec_i8,
         lstm: avx512::lstm_cell,
         gru: avx512::gru_cell,
+        sum_words: avx512::sum_words,
     })
 }
 
@@ -74,5 +76,6 @@ pub(crate) fn avx512vnni() -> Option<Kernels> {
         i8: avx512_int8::matvec_i8_vnni,
         lstm: avx512::lstm_cell,
         gru: avx512::gru_cell,
+        sum_words: avx512::sum_words,
     })
 }
