@@ -308,9 +308,10 @@ impl ReadFloor {
 
 /// Times reading `bytes` once (summing them as 64-bit words with the widest loads this CPU
 /// has, [`Kernels::sum_words`]), best of `passes` after as many warm-up passes, so that it is
-/// the machine's speed for a buffer of that size, as the model's frames find it. (Until
-/// 2026-12-22 the sum was compiled for the baseline x86-64, 16-byte loads: that loop ran at
-/// 45-66 GB/s on the Zen 4 guest, where 64-byte loads read the same megabytes at 73-90.)
+/// the machine's speed for a buffer of that size, as the model's frames find it. (Until the
+/// night of 2026-12-21 the sum was compiled for the baseline x86-64, 16-byte loads: that
+/// loop ran at 45-66 GB/s on the Zen 4 guest, where 64-byte loads read the same bytes at
+/// 73-90.)
 pub fn read_floor(bytes: &[u8], passes: usize) -> ReadFloor {
     let passes = passes.max(1);
     let kernels = Kernels::best();
