@@ -168,8 +168,10 @@ fn float_weights_at_any_alignment_give_the_same_bits() {
 
 #[test]
 fn f16_every_variant_matches_the_exact_sum() {
-    for rows in ROWS {
-        for cols in COLS {
+    // 16 and 37 rows, 112 and 128 columns: AVX-512's sixteen-row path for short rows, its
+    // largest register counts, then the rows left one at a time.
+    for rows in ROWS.into_iter().chain([16, 37]) {
+        for cols in COLS.into_iter().chain([112, 128]) {
             let w: Vec<f32> = values(rows * cols, 3 + cols as u64)
                 .into_iter()
                 .map(|v| half::f16::from_f32(v).to_f32())
@@ -188,6 +190,17 @@ fn f16_every_variant_matches_the_exact_sum() {
                     &exact,
                     &scale,
                     &format!("{} f16 {rows}x{cols}", k.name()),
+                );
+                // Accumulating adds the same products to what is there.
+                let mut y2 = vec![0.5f32; rows];
+                k.matvec_f16(&wb, &x, &mut y2, true).unwrap();
+                let shifted: Vec<f64> = exact.iter().map(|e| e + 0.5).collect();
+                let scale2: Vec<f64> = scale.iter().map(|s| s + 0.5).collect();
+                assert_close(
+                    &y2,
+                    &shifted,
+                    &scale2,
+                    &format!("{} f16 acc {rows}x{cols}", k.name()),
                 );
             }
         }

@@ -83,7 +83,10 @@ fn dot_f32(row: &[u8], x: &[f32]) -> f32 {
     while c + 32 <= n {
         for (k, a) in acc.iter_mut().enumerate() {
             let i = c + 8 * k;
-            prefetch_ahead(rp.wrapping_add(4 * i));
+            // One prefetch per 64-byte line (two steps of 8 f32).
+            if k % 2 == 0 {
+                prefetch_ahead(rp.wrapping_add(4 * i));
+            }
             // SAFETY: i + 8 <= n, so 8 f32 of `x` and 32 bytes of `row` from element i are
             // in bounds; loadu has no alignment requirement.
             let (wv, xv) = unsafe {
@@ -122,7 +125,10 @@ fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
     while c + 32 <= n {
         for (k, a) in acc.iter_mut().enumerate() {
             let i = c + 8 * k;
-            prefetch_ahead(rp.wrapping_add(2 * i));
+            // One prefetch per 64-byte line (a whole step of 32 f16).
+            if k == 0 {
+                prefetch_ahead(rp.wrapping_add(2 * i));
+            }
             // SAFETY: i + 8 <= n: 16 bytes of `row` and 8 f32 of `x` from element i are in
             // bounds; unaligned loads.
             let (wv, xv) = unsafe {
@@ -161,7 +167,10 @@ fn dot_i8(row: &[u8], xq: &[i16]) -> i32 {
     while c + 32 <= n {
         for (k, a) in acc.iter_mut().enumerate() {
             let i = c + 16 * k;
-            prefetch_ahead(rp.wrapping_add(i));
+            // One prefetch per 64-byte line (every other step of 32 bytes).
+            if k == 0 && c % 64 == 0 {
+                prefetch_ahead(rp.wrapping_add(i));
+            }
             // SAFETY: i + 16 <= n: 16 bytes of `row` and 16 i16 of `xq` from i are in
             // bounds; unaligned loads.
             let (wv, xv) = unsafe {

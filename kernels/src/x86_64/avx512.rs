@@ -25,10 +25,125 @@ pub(super) fn matvec_f16(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
     unsafe { matvec_f16_rows(w, x, y, accumulate) }
 }
 
-/// The row loop compiled with the variant's features, so that each row's dot inlines.
+/// The row loop compiled with the variant's features, so that each row's dot inlines: rows of
+/// at most [`F16_SHORT_ROW`] columns sixteen at a time ([`f16_short_rows`]), the rest one at
+/// a time.
 #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
 fn matvec_f16_rows(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
-    float_rows(w, 2, x, y, accumulate, |r, x| dot_f16(r, x))
+    let cols = x.len();
+    if cols == 0 || cols > F16_SHORT_ROW || y.len() < 16 {
+        return float_rows(w, 2, x, y, accumulate, |r, x| dot_f16(r, x));
+    }
+    let sixteen = y.len() / 16 * 16;
+    let (y16, y_rest) = y.split_at_mut(sixteen);
+    let (w16, w_rest) = w.split_at(sixteen * cols * 2);
+    match cols.div_ceil(16) {
+        1 => f16_short_rows::<1>(w16, x, y16, accumulate),
+        2 => f16_short_rows::<2>(w16, x, y16, accumulate),
+        3 => f16_short_rows::<3>(w16, x, y16, accumulate),
+        4 => f16_short_rows::<4>(w16, x, y16, accumulate),
+        5 => f16_short_rows::<5>(w16, x, y16, accumulate),
+        6 => f16_short_rows::<6>(w16, x, y16, accumulate),
+        7 => f16_short_rows::<7>(w16, x, y16, accumulate),
+        _ => f16_short_rows::<8>(w16, x, y16, accumulate),
+    }
+    float_rows(w_rest, 2, x, y_rest, accumulate, |r, x| dot_f16(r, x))
+}
+
+/// Rows of f16 weights at most this long go sixteen at a time, their activations in (at most
+/// eight) registers.
+const F16_SHORT_ROW: usize = 128;
+
+/// Rows of `x.len()` f16 columns (more than `16 (NC - 1)`, at most `16 NC`), sixteen at a
+/// time with the activations in `NC` registers for the whole matrix: per row only its
+/// weights' conversions and multiply-adds (one sum per row), then one [`reduce16`] and a
+/// vector store per sixteen rows. On rows this short the one-row dot's four-way reduction
+/// and scalar store cost as much as the products. `y.len()` is a multiple of 16, and `w` holds
+/// its rows.
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+#[inline]
+fn f16_short_rows<const NC: usize>(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
+    let n = x.len();
+    if n <= 16 * (NC - 1) || n > 16 * NC || w.len() < y.len() * n * 2 {
+        return;
+    }
+    let tail: __mmask16 = u16::MAX >> (16 * NC - n);
+    let mask = |k: usize| if k + 1 == NC { tail } else { u16::MAX };
+    // SAFETY: chunk k's enabled lanes are elements 16k .. min(16k + 16, n) of `x`, in
+    // bounds; masked-off lanes are not read.
+    let xv: [__m512; NC] =
+        core::array::from_fn(|k| unsafe { _mm512_maskz_loadu_ps(mask(k), x.as_ptr().add(16 * k)) });
+    for (g, out) in y.chunks_exact_mut(16).enumerate() {
+        let rows = w.as_ptr().wrapping_add(g * 16 * n * 2);
+        let dot = |r: usize| {
+            let row = rows.wrapping_add(r * n * 2);
+            let mut a = _mm512_setzero_ps();
+            for (k, &xk) in xv.iter().enumerate() {
+                if k % 2 == 0 {
+                    prefetch_ahead(row.wrapping_add(32 * k));
+                }
+                // SAFETY: row r of group g is bytes 2n (16 g + r) .. + 2n of `w` (checked
+                // above); chunk k's enabled lanes are its elements below n.
+                let wv = _mm512_cvtph_ps(unsafe {
+                    _mm256_maskz_loadu_epi16(mask(k), row.add(32 * k).cast())
+                });
+                a = _mm512_fmadd_ps(wv, xk, a);
+            }
+            a
+        };
+        let acc = [
+            dot(0),
+            dot(1),
+            dot(2),
+            dot(3),
+            dot(4),
+            dot(5),
+            dot(6),
+            dot(7),
+            dot(8),
+            dot(9),
+            dot(10),
+            dot(11),
+            dot(12),
+            dot(13),
+            dot(14),
+            dot(15),
+        ];
+        let mut d = reduce16(acc);
+        // SAFETY: `out` is 16 f32; unaligned load and store.
+        unsafe {
+            if accumulate {
+                d = _mm512_add_ps(_mm512_loadu_ps(out.as_ptr()), d);
+            }
+            _mm512_storeu_ps(out.as_mut_ptr(), d);
+        }
+    }
+}
+
+/// The lane sums of sixteen float accumulators as one vector, lane r the sum of `a[r]`: a
+/// transposing tree (pairs of rows interleaved, then four rows per 128-bit lane, then the
+/// four 128-bit lanes summed while packing).
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn reduce16(a: [__m512; 16]) -> __m512 {
+    let p: [__m512; 8] = core::array::from_fn(|i| {
+        let (a, b) = (a[2 * i], a[2 * i + 1]);
+        _mm512_add_ps(_mm512_unpacklo_ps(a, b), _mm512_unpackhi_ps(a, b))
+    });
+    let q: [__m512; 4] = core::array::from_fn(|j| {
+        let (a, b) = (_mm512_castps_pd(p[2 * j]), _mm512_castps_pd(p[2 * j + 1]));
+        _mm512_add_ps(
+            _mm512_castpd_ps(_mm512_unpacklo_pd(a, b)),
+            _mm512_castpd_ps(_mm512_unpackhi_pd(a, b)),
+        )
+    });
+    let lanes = |a: __m512, b: __m512| {
+        _mm512_add_ps(
+            _mm512_shuffle_f32x4::<0x88>(a, b),
+            _mm512_shuffle_f32x4::<0xDD>(a, b),
+        )
+    };
+    lanes(lanes(q[0], q[1]), lanes(q[2], q[3]))
 }
 
 /// `row` holds `x.len()` little-endian f32 (checked by the caller's chunking).
@@ -86,7 +201,10 @@ fn dot_f16(row: &[u8], x: &[f32]) -> f32 {
     while c + 64 <= n {
         for (k, a) in acc.iter_mut().enumerate() {
             let i = c + 16 * k;
-            prefetch_ahead(rp.wrapping_add(2 * i));
+            // One prefetch per 64-byte line (two steps of 16 f16).
+            if k % 2 == 0 {
+                prefetch_ahead(rp.wrapping_add(2 * i));
+            }
             // SAFETY: i + 16 <= n: 32 bytes of `row` and 16 f32 of `x` from element i are
             // in bounds; unaligned loads.
             let (wv, xv) = unsafe {
