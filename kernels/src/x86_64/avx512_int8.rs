@@ -224,23 +224,19 @@ fn store16(out: &mut [f32], t: __m512, scales: &[u8], g: usize, x_scale: __m512,
     }
 }
 
-/// Sixteen rows' running sums `acc` over one segment of at most `32 $nc` columns starting at
-/// `$rows` (row r at `$rows + r * $stride`), the segment's activations in `$xv`; `$tail`
-/// masks the last chunk. A macro rather than a function so that it inlines into its
-/// caller's target features (an `#[inline]` function with arrays of sums was called, the
-/// arrays copied through memory); written out per row so that the sums stay in registers.
-/// The caller vouches that every enabled lane is inside its row of the weights.
-macro_rules! segment16 {
-    ($mac:ident, $mac_masked:ident, $acc:expr, $rows:expr, $stride:expr, $xv:expr, $nc:expr, $tail:expr) => {{
-        let (acc, rows, stride, xv, tail): (
-            [__m512i; 16],
-            *const u8,
-            usize,
-            &[__m512i; $nc],
-            __mmask32,
-        ) = ($acc, $rows, $stride, $xv, $tail);
-        let dot = |r: usize, mut a: __m512i| {
+/// Sixteen rows' unreduced sums over at most `32 $nc` columns, row r at `$rows + r *
+/// $stride`, against the activations in `$xv`; `$tail` masks the last chunk. A macro rather
+/// than a function so that it inlines into its caller's target features (an `#[inline]`
+/// function returning the array of sums was called, the array copied through memory);
+/// written out per row so that the sums stay in registers. The caller vouches that every
+/// enabled lane is inside its row of the weights.
+macro_rules! sixteen_dots {
+    ($mac:ident, $mac_masked:ident, $rows:expr, $stride:expr, $xv:expr, $nc:expr, $tail:expr) => {{
+        let (rows, stride, xv, tail): (*const u8, usize, &[__m512i; $nc], __mmask32) =
+            ($rows, $stride, $xv, $tail);
+        let dot = |r: usize| {
             let row = rows.wrapping_add(r * stride);
+            let mut a = _mm512_setzero_si512();
             for (k, &x) in xv.iter().enumerate() {
                 if k % 2 == 0 {
                     prefetch_ahead(row.wrapping_add(32 * k));
@@ -257,22 +253,22 @@ macro_rules! segment16 {
             a
         };
         [
-            dot(0, acc[0]),
-            dot(1, acc[1]),
-            dot(2, acc[2]),
-            dot(3, acc[3]),
-            dot(4, acc[4]),
-            dot(5, acc[5]),
-            dot(6, acc[6]),
-            dot(7, acc[7]),
-            dot(8, acc[8]),
-            dot(9, acc[9]),
-            dot(10, acc[10]),
-            dot(11, acc[11]),
-            dot(12, acc[12]),
-            dot(13, acc[13]),
-            dot(14, acc[14]),
-            dot(15, acc[15]),
+            dot(0),
+            dot(1),
+            dot(2),
+            dot(3),
+            dot(4),
+            dot(5),
+            dot(6),
+            dot(7),
+            dot(8),
+            dot(9),
+            dot(10),
+            dot(11),
+            dot(12),
+            dot(13),
+            dot(14),
+            dot(15),
         ]
     }};
 }
@@ -436,16 +432,7 @@ macro_rules! int8_dots {
                 // Rows 16 g .. 16 g + 16 (in `values`, checked above): every enabled lane is
                 // inside its row.
                 let rows = values.as_ptr().wrapping_add(g * 16 * n);
-                let acc = segment16!(
-                    $mac,
-                    $mac_masked,
-                    [_mm512_setzero_si512(); 16],
-                    rows,
-                    n,
-                    &x_regs,
-                    NC,
-                    tail
-                );
+                let acc = sixteen_dots!($mac, $mac_masked, rows, n, &x_regs, NC, tail);
                 // 0 + sum (as the scalar loop's first block), then the epilogue.
                 store16(
                     out,
