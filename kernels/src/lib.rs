@@ -396,12 +396,22 @@ pub(crate) fn int_rows4(
     dot: impl Fn(&[u8], &[i16]) -> i32,
     dot4: impl Fn([&[u8]; 4], &[i16]) -> [i32; 4],
 ) {
-    let Some(x_scale) = quantize_activations(x, xq) else {
-        y.iter_mut().for_each(|v| *v = f32::NAN);
+    let Some(x_scale) = quantize_or_nan_rows(x, xq, y) else {
         return;
     };
     arrange(xq);
     int_rows4_quantised(values, scales, xq, x_scale, y, accumulate, dot, dot4)
+}
+
+/// [`quantize_activations`], or, for a non-finite `x`, every row of `y` set to NaN and `None`:
+/// the start of every int8 row loop.
+#[inline(always)]
+pub(crate) fn quantize_or_nan_rows(x: &[f32], xq: &mut [i16], y: &mut [f32]) -> Option<f32> {
+    let scale = quantize_activations(x, xq);
+    if scale.is_none() {
+        y.iter_mut().for_each(|v| *v = f32::NAN);
+    }
+    scale
 }
 
 /// The row loop of [`int_rows4`] on activations already quantised (and arranged) into `xq`

@@ -139,10 +139,8 @@ pub fn sum_words(bytes: &[u8]) -> u64 {
     let mut lanes = [0u64; 8];
     let mut lines = bytes.chunks_exact(64);
     for line in &mut lines {
-        for (l, w) in lanes.iter_mut().zip(line.chunks_exact(8)) {
-            *l = l.wrapping_add(u64::from_le_bytes([
-                w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7],
-            ]));
+        for (l, w) in lanes.iter_mut().zip(line.as_chunks::<8>().0) {
+            *l = l.wrapping_add(u64::from_le_bytes(*w));
         }
     }
     sum_tail(
@@ -151,18 +149,12 @@ pub fn sum_words(bytes: &[u8]) -> u64 {
     )
 }
 
-/// `sum` plus the words, then the single bytes, of a tail of fewer than 64 bytes: the SIMD
+/// `sum` plus the words, then the single bytes, of what a loop over lines left: the SIMD
 /// variants' tail too.
 pub(crate) fn sum_tail(tail: &[u8], sum: u64) -> u64 {
-    let mut words = tail.chunks_exact(8);
-    let mut sum = sum;
-    for w in &mut words {
-        sum = sum.wrapping_add(u64::from_le_bytes([
-            w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7],
-        ]));
-    }
-    words
-        .remainder()
+    let (words, bytes) = tail.as_chunks::<8>();
+    let sum = words
         .iter()
-        .fold(sum, |a, &b| a.wrapping_add(b as u64))
+        .fold(sum, |a, w| a.wrapping_add(u64::from_le_bytes(*w)));
+    bytes.iter().fold(sum, |a, &b| a.wrapping_add(b as u64))
 }

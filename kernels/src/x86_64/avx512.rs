@@ -91,24 +91,7 @@ fn f16_short_rows<const NC: usize>(w: &[u8], x: &[f32], y: &mut [f32], accumulat
             }
             a
         };
-        let acc = [
-            dot(0),
-            dot(1),
-            dot(2),
-            dot(3),
-            dot(4),
-            dot(5),
-            dot(6),
-            dot(7),
-            dot(8),
-            dot(9),
-            dot(10),
-            dot(11),
-            dot(12),
-            dot(13),
-            dot(14),
-            dot(15),
-        ];
+        let acc = super::each16(dot);
         let mut d = reduce16(acc);
         // SAFETY: `out` is 16 f32; unaligned load and store.
         unsafe {

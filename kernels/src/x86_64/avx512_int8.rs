@@ -4,7 +4,7 @@
 //! time. Every path gives the scalar reference's bits.
 
 use super::prefetch_ahead;
-use crate::{int_rows4, int_rows4_quantised, quantize_activations};
+use crate::{int_rows4, int_rows4_quantised, quantize_or_nan_rows};
 use core::arch::x86_64::*;
 
 pub(super) fn matvec_i8(
@@ -227,9 +227,9 @@ fn store16(out: &mut [f32], t: __m512, scales: &[u8], g: usize, x_scale: __m512,
 /// Sixteen rows' unreduced sums over at most `32 $nc` columns, row r at `$rows + r *
 /// $stride`, against the activations in `$xv`; `$tail` masks the last chunk. A macro rather
 /// than a function so that it inlines into its caller's target features (an `#[inline]`
-/// function returning the array of sums was called, the array copied through memory);
-/// written out per row so that the sums stay in registers. The caller vouches that every
-/// enabled lane is inside its row of the weights.
+/// function returning the array of sums was called, the array copied through memory); one
+/// call per row through `each16`, so that the sums stay in registers. The caller vouches
+/// that every enabled lane is inside its row of the weights.
 macro_rules! sixteen_dots {
     ($mac:ident, $mac_masked:ident, $rows:expr, $stride:expr, $xv:expr, $nc:expr, $tail:expr) => {{
         let (rows, stride, xv, tail): (*const u8, usize, &[__m512i; $nc], __mmask32) =
@@ -252,24 +252,7 @@ macro_rules! sixteen_dots {
             }
             a
         };
-        [
-            dot(0),
-            dot(1),
-            dot(2),
-            dot(3),
-            dot(4),
-            dot(5),
-            dot(6),
-            dot(7),
-            dot(8),
-            dot(9),
-            dot(10),
-            dot(11),
-            dot(12),
-            dot(13),
-            dot(14),
-            dot(15),
-        ]
+        super::each16(dot)
     }};
 }
 
@@ -362,8 +345,7 @@ macro_rules! int8_dots {
                     |r, x| $dot4(r, x),
                 );
             }
-            let Some(x_scale) = quantize_activations(x, xq) else {
-                y.iter_mut().for_each(|v| *v = f32::NAN);
+            let Some(x_scale) = quantize_or_nan_rows(x, xq, y) else {
                 return;
             };
             let xq = &xq[..cols];

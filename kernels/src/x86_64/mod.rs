@@ -29,6 +29,30 @@ fn prefetch_ahead(at: *const u8) {
     _mm_prefetch::<_MM_HINT_T1>(at.wrapping_add(PREFETCH_FAR).cast());
 }
 
+/// `[f(0), f(1), .., f(15)]`, written out: the sixteen-row dots' sums then stay in registers,
+/// where `core::array::from_fn`'s loop kept them on the stack.
+#[inline(always)]
+fn each16<T>(mut f: impl FnMut(usize) -> T) -> [T; 16] {
+    [
+        f(0),
+        f(1),
+        f(2),
+        f(3),
+        f(4),
+        f(5),
+        f(6),
+        f(7),
+        f(8),
+        f(9),
+        f(10),
+        f(11),
+        f(12),
+        f(13),
+        f(14),
+        f(15),
+    ]
+}
+
 /// Whether the CPU has all of the named features: detected at run time with `std`, else as
 /// compiled in (`-C target-feature` / `target-cpu`).
 macro_rules! has {
