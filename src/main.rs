@@ -270,8 +270,15 @@ enum Command {
         /// a control frame straight into the flow.
         #[arg(long, value_enum, default_value_t = bench::BenchInput::Pcm)]
         input: bench::BenchInput,
+        /// Time at least this many frames...
         #[arg(long, default_value_t = 200)]
         frames: usize,
+        /// ... and go on until the timed frames have taken this many seconds: a host whose
+        /// speed changes within seconds (a virtual machine sharing its cores) is then sampled
+        /// over a span, not at one moment. 0 for exactly --frames.
+        #[arg(long, default_value_t = 1.0)]
+        seconds: f64,
+        /// Untimed frames first.
         #[arg(long, default_value_t = 20)]
         warmup: usize,
         #[arg(long)]
@@ -625,9 +632,19 @@ fn run(cli: Cli) -> Result<()> {
             kernels,
             input,
             frames,
+            seconds,
             warmup,
             json,
         } => {
+            anyhow::ensure!(
+                seconds.is_finite() && seconds >= 0.0,
+                "--seconds {seconds}: give a duration of 0 or more seconds"
+            );
+            let sampling = bench::Sampling {
+                frames,
+                seconds,
+                warmup,
+            };
             let bytes = match preset {
                 Some(p) => stylegestures::io::aligned::aligned(&bench::random_blob(p, quant)?),
                 None => synthesis::load_model_bytes(model.as_deref())?,
@@ -647,9 +664,9 @@ fn run(cli: Cli) -> Result<()> {
             let mut results = Vec::new();
             for k in variants {
                 m.set_kernels(k);
-                let r = bench::bench(&m, input, frames, warmup)?;
+                let r = bench::bench(&m, input, sampling)?;
                 if !json {
-                    out!("kernels {:<11} median {:.4} ms/frame (p10 {:.4}, p90 {:.4}), real-time factor {:.5}", r.kernels, r.per_frame_ms_median, r.per_frame_ms_p10, r.per_frame_ms_p90, r.real_time_factor);
+                    out!("kernels {:<11} median {:.4} ms/frame (p10 {:.4}, p90 {:.4}; {} frames), real-time factor {:.5}", r.kernels, r.per_frame_ms_median, r.per_frame_ms_p10, r.per_frame_ms_p90, r.frames, r.real_time_factor);
                 }
                 results.push(r.to_json(&m));
             }
@@ -667,7 +684,7 @@ fn run(cli: Cli) -> Result<()> {
                 };
                 out!("{out}");
             } else {
-                out!("frames {frames} after {warmup} warm-up, input {}, one thread; weight bytes {}, arena bytes {}; algorithmic latency {:.0} ms (look-ahead {} frames, plus the front end's half window and hop)", input.name(), m.weight_bytes(), m.arena_len() * 4, stylegestures::flow::stream::latency_ms(&m), m.sizes().lookahead);
+                out!("timed at least {frames} frames and {seconds} s after {warmup} warm-up, input {}, one thread; weight bytes {}, arena bytes {}; algorithmic latency {:.0} ms (look-ahead {} frames, plus the front end's half window and hop)", input.name(), m.weight_bytes(), m.arena_len() * 4, stylegestures::flow::stream::latency_ms(&m), m.sizes().lookahead);
                 out!("reading the model's {} bytes once takes {:.4} ms here ({:.1} GB/s): the floor under a frame, which reads every weight once", floor.bytes, floor.ms, floor.gb_per_s());
             }
         }

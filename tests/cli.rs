@@ -332,8 +332,21 @@ fn inspect_and_bench_report_the_model() {
         text.contains(&format!("coupling_scale           {coupling}")),
         "inspect shows the coupling scale: {text}"
     );
-    let json = run_ok(exe().args(["bench", "--frames", "20", "--warmup", "2", "--json"]));
+    let json = run_ok(exe().args([
+        "bench",
+        "--frames",
+        "20",
+        "--seconds",
+        "0",
+        "--warmup",
+        "2",
+        "--json",
+    ]));
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(
+        v["frames"], 20,
+        "--seconds 0 times exactly --frames: {json}"
+    );
     for k in [
         "per_frame_ms_median",
         "real_time_factor",
@@ -351,6 +364,8 @@ fn inspect_and_bench_report_the_model() {
         "front-end",
         "--frames",
         "20",
+        "--seconds",
+        "0",
         "--warmup",
         "2",
         "--json",
@@ -372,6 +387,8 @@ fn inspect_and_bench_report_the_model() {
         "all",
         "--frames",
         "5",
+        "--seconds",
+        "0",
         "--warmup",
         "1",
         "--json",
@@ -390,6 +407,15 @@ fn inspect_and_bench_report_the_model() {
         );
         assert_eq!(r["weights"], "f16");
     }
+    // --seconds keeps timing past --frames until the timed frames add up to it (a frame of
+    // the bundled model takes well under 0.1 s, so two cannot fill 0.2 s).
+    let json = run_ok(exe().args(["bench", "--frames", "2", "--seconds", "0.2", "--json"]));
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert!(v["frames"].as_u64().is_some_and(|n| n > 2), "{json}");
+    let err = exe().args(["bench", "--seconds=-1"]).output().unwrap();
+    assert!(!err.status.success());
+    let msg = String::from_utf8_lossy(&err.stderr);
+    assert!(msg.contains("--seconds -1"), "{msg}");
     let err = exe()
         .args(["bench", "--kernels", "sse9", "--frames", "2"])
         .output()
@@ -412,6 +438,8 @@ fn a_closed_stdout_ends_quietly_not_in_a_panic() {
             "all",
             "--frames",
             "5",
+            "--seconds",
+            "0",
             "--warmup",
             "1",
         ])

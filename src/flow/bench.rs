@@ -173,22 +173,34 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
-/// Times `frames` generated frames (after `warmup` more), each from random input: one hop
-/// of noise PCM, or one random standardised control frame; or `frames` hops of the front end
-/// alone.
-pub fn bench(
-    model: &Model<'_>,
-    input: BenchInput,
-    frames: usize,
-    warmup: usize,
-) -> Result<BenchResult> {
+/// How many frames a benchmark times: at least `frames`, and on until the timed frames have
+/// taken `seconds` of wall time (so that a host whose speed changes within seconds is sampled
+/// over a span, not at one moment), after `warmup` untimed ones.
+#[derive(Debug, Clone, Copy)]
+pub struct Sampling {
+    pub frames: usize,
+    pub seconds: f64,
+    pub warmup: usize,
+}
+
+impl Sampling {
+    /// Whether `times` (ms per timed frame) are enough.
+    fn done(&self, times: &[f64]) -> bool {
+        times.len() >= self.frames && times.iter().sum::<f64>() >= 1e3 * self.seconds
+    }
+}
+
+/// Times generated frames as `sampling` says, each from random input: one hop of noise PCM,
+/// or one random standardised control frame; or hops of the front end alone.
+pub fn bench(model: &Model<'_>, input: BenchInput, sampling: Sampling) -> Result<BenchResult> {
+    let Sampling { warmup, .. } = sampling;
     let s = *model.sizes();
     let from_pcm = match input {
         BenchInput::Pcm => true,
         BenchInput::Control => false,
         BenchInput::FrontEnd => {
-            let times = front_end_times(model, frames, warmup)?;
-            return Ok(result(model, input, frames, times));
+            let times = front_end_times(model, sampling)?;
+            return Ok(result(model, input, times));
         }
     };
     let mut rng = Pcg32::new(99);
@@ -203,10 +215,10 @@ pub fn bench(
     };
     // Only pushes that generate a frame through the flow are timed, after `warmup` of them
     // (before, the windows fill and, from PCM, the front end's centred STFT).
-    let mut times = Vec::with_capacity(frames);
+    let mut times = Vec::with_capacity(sampling.frames);
     crate::flow::synthesis::with_synthesizer(model, 1, model.default_temperature(), |synth| {
         let mut pushes = 0usize;
-        while times.len() < frames {
+        while !sampling.done(&times) {
             let before = generated.get();
             // The input is made before the clock starts.
             if from_pcm {
@@ -226,19 +238,20 @@ pub fn bench(
             if generated.get() > before && generated.get() > warmup {
                 times.push(dt);
             }
-            if pushes > 10 * (s.seqlen + s.lookahead + warmup + frames) + 1000 {
+            if pushes > 10 * (s.seqlen + s.lookahead + warmup + generated.get()) + 1000 {
                 anyhow::bail!("the synthesizer stopped producing frames");
             }
         }
         Ok(())
     })?;
-    Ok(result(model, input, frames, times))
+    Ok(result(model, input, times))
 }
 
 /// Milliseconds per hop of noise PCM through the model's log-mel front end alone, each hop
 /// completing one mel frame (after `warmup` hops, and after the first frames, which wait for
 /// the centred window's second half).
-fn front_end_times(model: &Model<'_>, frames: usize, warmup: usize) -> Result<Vec<f64>> {
+fn front_end_times(model: &Model<'_>, sampling: Sampling) -> Result<Vec<f64>> {
+    let Sampling { warmup, .. } = sampling;
     use stylegestures_runtime::frontend::MelFrontend;
     let cfg = *model.mel_config();
     let mut arena = vec![0f32; MelFrontend::arena_len(&cfg).map_err(|e| anyhow!("{e}"))?];
@@ -247,9 +260,9 @@ fn front_end_times(model: &Model<'_>, frames: usize, warmup: usize) -> Result<Ve
     let mut spare = None;
     let mut pcm = vec![0f32; cfg.hop];
     let mut emitted = 0usize;
-    let mut times = Vec::with_capacity(frames);
+    let mut times = Vec::with_capacity(sampling.frames);
     let mut pushes = 0usize;
-    while times.len() < frames {
+    while !sampling.done(&times) {
         noise_pcm(&mut pcm, &mut rng, &mut spare);
         let before = emitted;
         let t0 = Instant::now();
@@ -261,7 +274,7 @@ fn front_end_times(model: &Model<'_>, frames: usize, warmup: usize) -> Result<Ve
         if emitted > before && pushes > warmup + cfg.n_fft / cfg.hop.max(1) + 1 {
             times.push(dt);
         }
-        if pushes > 10 * (frames + warmup) + 1000 {
+        if pushes > 10 * (times.len() + warmup) + 1000 {
             anyhow::bail!("the front end stopped producing frames");
         }
     }
@@ -274,7 +287,8 @@ fn noise_pcm(pcm: &mut [f32], rng: &mut Pcg32, spare: &mut Option<f32>) {
 }
 
 /// The figures of `times` (ms per frame, in any order).
-fn result(model: &Model<'_>, input: BenchInput, frames: usize, mut times: Vec<f64>) -> BenchResult {
+fn result(model: &Model<'_>, input: BenchInput, mut times: Vec<f64>) -> BenchResult {
+    let frames = times.len();
     times.sort_by(|a, b| a.total_cmp(b));
     let median = percentile(&times, 0.5);
     let frame_ms = 1000.0 / model.blob().features.fps as f64;
