@@ -184,9 +184,24 @@ pub struct Sampling {
 }
 
 impl Sampling {
-    /// Whether `times` (ms per timed frame) are enough.
-    fn done(&self, times: &[f64]) -> bool {
-        times.len() >= self.frames && times.iter().sum::<f64>() >= 1e3 * self.seconds
+    /// Whether the frames timed so far are enough.
+    fn done(&self, timed: &Timed) -> bool {
+        timed.times.len() >= self.frames && timed.total_ms >= 1e3 * self.seconds
+    }
+}
+
+/// Milliseconds per timed frame, with their running total (summing the list before each
+/// frame would take longer than the frames, and stream it through the caches they use).
+#[derive(Debug, Default)]
+struct Timed {
+    times: Vec<f64>,
+    total_ms: f64,
+}
+
+impl Timed {
+    fn push(&mut self, ms: f64) {
+        self.times.push(ms);
+        self.total_ms += ms;
     }
 }
 
@@ -215,10 +230,10 @@ pub fn bench(model: &Model<'_>, input: BenchInput, sampling: Sampling) -> Result
     };
     // Only pushes that generate a frame through the flow are timed, after `warmup` of them
     // (before, the windows fill and, from PCM, the front end's centred STFT).
-    let mut times = Vec::with_capacity(sampling.frames);
+    let mut timed = Timed::default();
     crate::flow::synthesis::with_synthesizer(model, 1, model.default_temperature(), |synth| {
         let mut pushes = 0usize;
-        while !sampling.done(&times) {
+        while !sampling.done(&timed) {
             let before = generated.get();
             // The input is made before the clock starts.
             if from_pcm {
@@ -236,7 +251,7 @@ pub fn bench(model: &Model<'_>, input: BenchInput, sampling: Sampling) -> Result
             let dt = t0.elapsed().as_secs_f64() * 1e3;
             pushes += 1;
             if generated.get() > before && generated.get() > warmup {
-                times.push(dt);
+                timed.push(dt);
             }
             if pushes > 10 * (s.seqlen + s.lookahead + warmup + generated.get()) + 1000 {
                 anyhow::bail!("the synthesizer stopped producing frames");
@@ -244,7 +259,7 @@ pub fn bench(model: &Model<'_>, input: BenchInput, sampling: Sampling) -> Result
         }
         Ok(())
     })?;
-    Ok(result(model, input, times))
+    Ok(result(model, input, timed.times))
 }
 
 /// Milliseconds per hop of noise PCM through the model's log-mel front end alone, each hop
@@ -260,9 +275,9 @@ fn front_end_times(model: &Model<'_>, sampling: Sampling) -> Result<Vec<f64>> {
     let mut spare = None;
     let mut pcm = vec![0f32; cfg.hop];
     let mut emitted = 0usize;
-    let mut times = Vec::with_capacity(sampling.frames);
+    let mut timed = Timed::default();
     let mut pushes = 0usize;
-    while !sampling.done(&times) {
+    while !sampling.done(&timed) {
         noise_pcm(&mut pcm, &mut rng, &mut spare);
         let before = emitted;
         let t0 = Instant::now();
@@ -272,13 +287,13 @@ fn front_end_times(model: &Model<'_>, sampling: Sampling) -> Result<Vec<f64>> {
         let dt = t0.elapsed().as_secs_f64() * 1e3;
         pushes += 1;
         if emitted > before && pushes > warmup + cfg.n_fft / cfg.hop.max(1) + 1 {
-            times.push(dt);
+            timed.push(dt);
         }
-        if pushes > 10 * (times.len() + warmup) + 1000 {
+        if pushes > 10 * (timed.times.len() + warmup) + 1000 {
             anyhow::bail!("the front end stopped producing frames");
         }
     }
-    Ok(times)
+    Ok(timed.times)
 }
 
 /// Fills one hop of the benchmarks' PCM: Gaussian noise at 0.1 of full scale.
