@@ -640,6 +640,7 @@ fn run(cli: Cli) -> Result<()> {
                 seconds.is_finite() && seconds >= 0.0,
                 "--seconds {seconds}: give a duration of 0 or more seconds"
             );
+            anyhow::ensure!(frames > 0, "--frames 0: time at least one frame");
             let sampling = bench::Sampling {
                 frames,
                 seconds,

@@ -412,10 +412,15 @@ fn inspect_and_bench_report_the_model() {
     let json = run_ok(exe().args(["bench", "--frames", "2", "--seconds", "0.2", "--json"]));
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     assert!(v["frames"].as_u64().is_some_and(|n| n > 2), "{json}");
-    let err = exe().args(["bench", "--seconds=-1"]).output().unwrap();
-    assert!(!err.status.success());
-    let msg = String::from_utf8_lossy(&err.stderr);
-    assert!(msg.contains("--seconds -1"), "{msg}");
+    for (arg, says) in [
+        ("--seconds=-1", "--seconds -1"),
+        ("--frames=0", "--frames 0"),
+    ] {
+        let err = exe().args(["bench", arg]).output().unwrap();
+        assert!(!err.status.success(), "{arg}");
+        let msg = String::from_utf8_lossy(&err.stderr);
+        assert!(msg.contains(says), "{arg}: {msg}");
+    }
     let err = exe()
         .args(["bench", "--kernels", "sse9", "--frames", "2"])
         .output()
