@@ -5,10 +5,84 @@ use common::*;
 use stylegestures::flow::export::Quant;
 use stylegestures_runtime::rng::Pcg32;
 use stylegestures_runtime::Model;
-use stylegestures_weights::{crc32, Blob, Error};
+use stylegestures_weights::{crc32, rows4_index, Blob, Error, Tensor, TensorData};
 
+/// An int8 blob with row-major matrices, which every format version can hold.
 fn blob() -> Vec<u8> {
-    import_fixture("small_gru", Quant::Int8)
+    with_row_major_int8(&import_fixture("small_gru", Quant::Int8))
+}
+
+/// Calls `f` on every matrix of `b` (the tensors a kernel multiplies).
+fn each_matrix<'a>(b: &mut Blob<'a>, f: &mut dyn FnMut(&mut Tensor<'a>)) {
+    for s in b.steps.iter_mut() {
+        f(&mut s.inverse);
+        f(&mut s.out_w);
+        for l in s.layers.iter_mut() {
+            f(&mut l.w_ih);
+            f(&mut l.w_hh);
+        }
+        if let Some(fw) = &mut s.forward {
+            f(&mut fw.weight);
+        }
+    }
+}
+
+/// `bytes` (a valid blob) with its interleaved int8 matrices stored row-major, as exporters
+/// before format 7 wrote them: the same values, so the same blob for an older version.
+fn with_row_major_int8(bytes: &[u8]) -> Vec<u8> {
+    let blob = Blob::from_bytes(bytes).unwrap();
+    let mut plain: Vec<Vec<u8>> = Vec::new();
+    each_matrix(&mut blob.clone(), &mut |t| {
+        if let TensorData::I8Rows4 { values, .. } = t.data {
+            let (rows, cols) = (t.rows as usize, t.cols as usize);
+            plain.push(
+                (0..rows * cols)
+                    .map(|i| values[rows4_index(cols, i / cols, i % cols).unwrap()])
+                    .collect(),
+            );
+        }
+    });
+    let mut b: Blob<'_> = blob.clone();
+    let mut next = plain.iter();
+    each_matrix(&mut b, &mut |t| {
+        if let TensorData::I8Rows4 { scales, .. } = t.data {
+            let values = next.next().unwrap();
+            t.data = TensorData::I8 { scales, values };
+        }
+    });
+    b.to_vec().unwrap()
+}
+
+#[test]
+fn interleaved_int8_needs_format_7_and_reads_as_its_row_major_twin() {
+    let b = import_fixture("small_lstm", Quant::Int8);
+    let rows4 = Blob::from_bytes(&b).unwrap();
+    let twin_bytes = with_row_major_int8(&b);
+    let twin = Blob::from_bytes(&twin_bytes).unwrap();
+    let (mut a, mut z) = (Vec::new(), Vec::new());
+    each_matrix(&mut rows4.clone(), &mut |t| a.push(*t));
+    each_matrix(&mut twin.clone(), &mut |t| z.push(*t));
+    let interleaved = a
+        .iter()
+        .filter(|t| matches!(t.data, TensorData::I8Rows4 { .. }))
+        .count();
+    assert!(interleaved >= 8, "{interleaved} interleaved matrices");
+    for (x, y) in a.iter().zip(&z) {
+        let n = x.numel().unwrap();
+        assert!(
+            (0..n).all(|i| x.get(i) == y.get(i)),
+            "{}x{}",
+            x.rows,
+            x.cols
+        );
+        assert_eq!(x.get(n), None);
+    }
+    let mut old = rows4.clone();
+    old.version = 6;
+    assert_eq!(
+        old.to_vec().unwrap_err(),
+        Error::BadTensor("a blob before version 7 cannot hold interleaved int8 matrices")
+    );
 }
 
 #[test]
@@ -42,10 +116,10 @@ fn wrong_magic_and_version() {
     b[0] ^= 0xFF;
     assert_eq!(Blob::from_bytes(&b).unwrap_err(), Error::BadMagic);
     let mut b = blob();
-    b[4] = 7; // version varint
+    b[4] = 8; // version varint
     assert_eq!(
         Blob::from_bytes(&b).unwrap_err(),
-        Error::UnsupportedVersion(7)
+        Error::UnsupportedVersion(8)
     );
 }
 
@@ -132,7 +206,9 @@ fn payloads<'a>(b: &Blob<'a>) -> Vec<&'a [u8]> {
         .into_iter()
         .flat_map(|t| match t.data {
             TensorData::F32(d) | TensorData::F16(d) => vec![d],
-            TensorData::I8 { scales, values } => vec![scales, values],
+            TensorData::I8 { scales, values } | TensorData::I8Rows4 { scales, values } => {
+                vec![scales, values]
+            }
         })
         .collect()
 }
@@ -140,7 +216,7 @@ fn payloads<'a>(b: &Blob<'a>) -> Vec<&'a [u8]> {
 #[test]
 fn version_5_and_later_payloads_are_aligned_and_hold_the_same_tensors() {
     for quant in [Quant::F32, Quant::F16, Quant::Int8] {
-        let b = import_fixture("small_lstm", quant);
+        let b = with_row_major_int8(&import_fixture("small_lstm", quant));
         let decoded = Blob::from_bytes(&b).unwrap();
         assert_eq!(decoded.version, stylegestures_weights::FORMAT_VERSION);
         let base = b.as_ptr() as usize;

@@ -44,6 +44,31 @@ mod x86_64;
 pub const ACTIVATION_MAX: i16 = 4095;
 /// Columns accumulated in i32 before the partial sum is moved to f32.
 pub const INT_BLOCK: usize = 4096;
+/// Largest magnitude of a quantised activation for the four-row interleaved int8 layout
+/// ([`Kernels::matvec_i8_rows4`]): 8 bits, so that a CPU with byte dot products (VNNI's
+/// `vpdpbusd`) multiplies 64 weights by 64 activations in one instruction. The error per
+/// element is at most `max|x| / 254`.
+pub const ACTIVATION_MAX_8BIT: i16 = 127;
+/// Columns of one piece of the interleaved int8 layout: each row of a group of four
+/// contributes this many consecutive bytes (a cache line), then the next row's piece follows.
+pub const ROWS4_PIECE: usize = 64;
+
+/// Bytes of a `rows x cols` int8 matrix in the four-row interleaved layout: the rows padded to
+/// a multiple of four and each row to a multiple of [`ROWS4_PIECE`] columns. Row `r`, column
+/// `c` is at [`rows4_index`]. `None` on overflow.
+pub fn rows4_len(rows: usize, cols: usize) -> Option<usize> {
+    rows.div_ceil(4)
+        .checked_mul(cols.div_ceil(ROWS4_PIECE))?
+        .checked_mul(4 * ROWS4_PIECE)
+}
+
+/// Where row `r`, column `c` of a `cols`-column matrix lies in the four-row interleaved
+/// layout: group `r / 4`, then piece `c / 64`, then row `r % 4`, then column `c % 64`. The
+/// pieces of a group for columns `64 k .. 64 k + 64` are one run of 256 bytes.
+pub fn rows4_index(cols: usize, r: usize, c: usize) -> usize {
+    let pieces = cols.div_ceil(ROWS4_PIECE);
+    ((r / 4 * pieces + c / ROWS4_PIECE) * 4 + r % 4) * ROWS4_PIECE + c % ROWS4_PIECE
+}
 
 /// A shape that does not fit the kernel's slices.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -53,6 +78,8 @@ pub enum ShapeError {
     Weights,
     /// Int8: not one 4-byte scale per row.
     Scales,
+    /// Int8, four-row interleaved layout: the weight bytes are not [`rows4_len`].
+    Layout,
     /// Int8: the activation scratch is shorter than `x`.
     Scratch,
     /// A recurrent cell's gates are not 4H (LSTM) or 3H (GRU) for a state of H.
@@ -64,6 +91,7 @@ impl core::fmt::Display for ShapeError {
         f.write_str(match self {
             ShapeError::Weights => "weight bytes do not match rows x cols",
             ShapeError::Scales => "int8 weights need one f32 scale per row",
+            ShapeError::Layout => "interleaved int8 weight bytes do not match rows x cols",
             ShapeError::Scratch => "activation scratch is shorter than the input",
             ShapeError::Gates => "gate pre-activations do not match the cell state",
         })
@@ -96,6 +124,7 @@ pub struct Kernels {
     f32: FloatKernel,
     f16: FloatKernel,
     i8: IntKernel,
+    i8_rows4: IntKernel,
     lstm: LstmKernel,
     gru: GruKernel,
     sum_words: SumKernel,
@@ -120,6 +149,7 @@ impl Kernels {
         f32: scalar::matvec_f32,
         f16: scalar::matvec_f16,
         i8: scalar::matvec_i8,
+        i8_rows4: scalar::matvec_i8_rows4,
         lstm: scalar::lstm_cell,
         gru: scalar::gru_cell,
         sum_words: scalar::sum_words,
@@ -205,6 +235,30 @@ impl Kernels {
         (self.i8)(values, scales, x, xq, y, accumulate);
         Ok(())
     }
+
+    /// As [`matvec_i8`](Self::matvec_i8) with the weights in the four-row interleaved layout
+    /// ([`rows4_index`]; `values` is [`rows4_len`] bytes, the padding read as anything) and
+    /// `x` quantised to 8 bits ([`ACTIVATION_MAX_8BIT`]). Every variant gives the same bits,
+    /// and the same bits as row-major weights with 8-bit activations would.
+    pub fn matvec_i8_rows4(
+        &self,
+        values: &[u8],
+        scales: &[u8],
+        x: &[f32],
+        scratch: &mut [i16],
+        y: &mut [f32],
+        accumulate: bool,
+    ) -> Result<(), ShapeError> {
+        if Some(values.len()) != rows4_len(y.len(), x.len()) {
+            return Err(ShapeError::Layout);
+        }
+        if Some(scales.len()) != y.len().checked_mul(4) {
+            return Err(ShapeError::Scales);
+        }
+        let xq = scratch.get_mut(..x.len()).ok_or(ShapeError::Scratch)?;
+        (self.i8_rows4)(values, scales, x, xq, y, accumulate);
+        Ok(())
+    }
 }
 
 impl Kernels {
@@ -266,6 +320,26 @@ fn check_weights(w: &[u8], size: usize, cols: usize, rows: usize) -> Result<(), 
 /// activation. Written to vectorise: the variants inline it under their target features.
 #[inline(always)]
 pub fn quantize_activations(x: &[f32], xq: &mut [i16]) -> Option<f32> {
+    quantize_into(x, xq, ACTIVATION_MAX, |q| q as i16)
+}
+
+/// As [`quantize_activations`] to `-ACTIVATION_MAX_8BIT..=ACTIVATION_MAX_8BIT`, the
+/// activations of the interleaved int8 layout. The error per element is at most
+/// `max|x| / 254`.
+#[inline(always)]
+pub fn quantize_activations_8bit(x: &[f32], xq: &mut [i16]) -> Option<f32> {
+    quantize_into(x, xq, ACTIVATION_MAX_8BIT, |q| q as i16)
+}
+
+/// The quantisation of [`quantize_activations`] to `-top..=top`, each integer stored through
+/// `store` (as i16, or as a byte for a kernel that multiplies bytes).
+#[inline(always)]
+pub(crate) fn quantize_into<T>(
+    x: &[f32],
+    xq: &mut [T],
+    top: i16,
+    store: impl Fn(i32) -> T,
+) -> Option<f32> {
     const L: usize = 16;
     let (mut max, mut special) = ([0f32; L], [0u32; L]);
     let chunks = x.chunks_exact(L);
@@ -287,10 +361,10 @@ pub fn quantize_activations(x: &[f32], xq: &mut [i16]) -> Option<f32> {
         return None;
     }
     if m == 0.0 {
-        xq.iter_mut().for_each(|q| *q = 0);
+        xq.iter_mut().for_each(|q| *q = store(0));
         return Some(0.0);
     }
-    let top = ACTIVATION_MAX as f32;
+    let top = top as f32;
     let inv = top / m;
     // Adding and removing 1.5 * 2^23 rounds to the nearest integer, ties to even, for
     // |t| < 2^22 (here |t| <= 4095).
@@ -301,7 +375,7 @@ pub fn quantize_activations(x: &[f32], xq: &mut [i16]) -> Option<f32> {
     let round_bits = ROUND.to_bits() as i32;
     for (q, &v) in xq.iter_mut().zip(x) {
         let t = (v * inv).max(-top).min(top);
-        *q = ((t + ROUND).to_bits() as i32 - round_bits) as i16;
+        *q = store((t + ROUND).to_bits() as i32 - round_bits);
     }
     Some(m / top)
 }
@@ -407,11 +481,108 @@ pub(crate) fn int_rows4(
 /// the start of every int8 row loop.
 #[inline(always)]
 pub(crate) fn quantize_or_nan_rows(x: &[f32], xq: &mut [i16], y: &mut [f32]) -> Option<f32> {
-    let scale = quantize_activations(x, xq);
+    nan_rows_unless(quantize_activations(x, xq), y)
+}
+
+/// `scale`, or, when it is `None` (a non-finite input), every row of `y` set to NaN.
+#[inline(always)]
+pub(crate) fn nan_rows_unless(scale: Option<f32>, y: &mut [f32]) -> Option<f32> {
     if scale.is_none() {
         y.iter_mut().for_each(|v| *v = f32::NAN);
     }
     scale
+}
+
+/// The row loop of the four-row interleaved layout ([`rows4_index`]) for a variant with a
+/// four-row dot of row-major slices: quantises `x` to 8 bits into `xq`, lets `arrange` reorder
+/// them (as for [`int_rows4`]; pieces start on multiples of 64, so on every group boundary),
+/// then sums `dot4` over each block's pieces. A non-finite `x` gives NaN rows.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn int_rows4_interleaved(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+    arrange: impl Fn(&mut [i16]),
+    dot4: impl Fn([&[u8]; 4], &[i16]) -> [i32; 4],
+) {
+    let Some(x_scale) = nan_rows_unless(quantize_activations_8bit(x, xq), y) else {
+        return;
+    };
+    arrange(xq);
+    interleaved_groups(values, scales, xq, x_scale, y, accumulate, |bytes, xb| {
+        pieces_dot4(bytes, xb, &dot4)
+    })
+}
+
+/// The group loop of the interleaved layout on quantised activations: for each group of four
+/// rows and each block of [`INT_BLOCK`] columns, `block_dot(bytes, xq block)` returns the four
+/// rows' exact sums, `bytes` being the block's pieces (256 bytes per 64 columns, the last
+/// piece's padding included). The same block sums and float epilogue as
+/// [`int_rows4_quantised`], so the same bits as row-major weights with these activations.
+#[inline(always)]
+pub(crate) fn interleaved_groups<T>(
+    values: &[u8],
+    scales: &[u8],
+    xq: &[T],
+    x_scale: f32,
+    y: &mut [f32],
+    accumulate: bool,
+    block_dot: impl Fn(&[u8], &[T]) -> [i32; 4],
+) {
+    let cols = xq.len();
+    if cols == 0 {
+        y.iter_mut().for_each(|v| store(v, 0.0, accumulate));
+        return;
+    }
+    const PIECES: usize = 4 * ROWS4_PIECE;
+    let group_bytes = cols.div_ceil(ROWS4_PIECE) * PIECES;
+    let mut row_scales = scales.chunks_exact(4);
+    for (group, out) in values.chunks_exact(group_bytes).zip(y.chunks_mut(4)) {
+        let mut totals = [0f32; 4];
+        let mut start = 0;
+        while start < cols {
+            let end = (start + INT_BLOCK).min(cols);
+            // INT_BLOCK is a multiple of the piece width: blocks start on a piece.
+            let bytes = group
+                .get(start / ROWS4_PIECE * PIECES..end.div_ceil(ROWS4_PIECE) * PIECES)
+                .unwrap_or(&[]);
+            let sums = block_dot(bytes, &xq[start..end]);
+            for (t, s) in totals.iter_mut().zip(sums) {
+                *t += s as f32;
+            }
+            start = end;
+        }
+        for (yv, t) in out.iter_mut().zip(totals) {
+            let s = row_scales.next().map_or(0.0, le_f32);
+            store(yv, t * (s * x_scale), accumulate);
+        }
+    }
+}
+
+/// One group's block of the interleaved layout through a four-row dot of row-major slices,
+/// piece by piece: each piece's four rows are 64-byte runs (cut to the block's columns).
+#[inline(always)]
+pub(crate) fn pieces_dot4(
+    bytes: &[u8],
+    xq: &[i16],
+    dot4: impl Fn([&[u8]; 4], &[i16]) -> [i32; 4],
+) -> [i32; 4] {
+    let mut sums = [0i32; 4];
+    for (piece, xp) in bytes
+        .chunks_exact(4 * ROWS4_PIECE)
+        .zip(xq.chunks(ROWS4_PIECE))
+    {
+        let rows: [&[u8]; 4] =
+            core::array::from_fn(|r| &piece[r * ROWS4_PIECE..r * ROWS4_PIECE + xp.len()]);
+        for (s, d) in sums.iter_mut().zip(dot4(rows, xp)) {
+            *s = s.wrapping_add(d);
+        }
+    }
+    sums
 }
 
 /// The row loop of [`int_rows4`] on activations already quantised (and arranged) into `xq`

@@ -4,7 +4,7 @@
 
 use crate::activation::{gru_cell_with, lstm_cell_with};
 use crate::typed::{f32s, u16s};
-use crate::{float_rows, int_rows, typed_rows};
+use crate::{float_rows, int_rows, int_rows4_interleaved, typed_rows};
 
 const LANES: usize = 8;
 
@@ -105,6 +105,24 @@ pub(crate) fn matvec_i8(
     accumulate: bool,
 ) {
     int_rows(values, scales, x, xq, y, accumulate, dot_i8)
+}
+
+/// The four-row interleaved layout ([`crate::rows4_index`]), 8-bit activations.
+pub(crate) fn matvec_i8_rows4(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    int_rows4_interleaved(values, scales, x, xq, y, accumulate, |_| {}, dot4_i8)
+}
+
+/// [`dot_i8`] of four rows against the same activations.
+#[inline]
+pub fn dot4_i8(rows: [&[u8]; 4], xq: &[i16]) -> [i32; 4] {
+    rows.map(|r| dot_i8(r, xq))
 }
 
 /// The reference nonlinearities: libm's, or with `fast-math` the vectorising approximations

@@ -1,7 +1,10 @@
 //! The shared suite: every variant this machine can run against the scalar reference, with
 //! odd sizes and tails, and the scalar reference against a plain f64 computation.
 
-use stylegestures_kernels::{quantize_activations, scalar, Kernels, ShapeError, ACTIVATION_MAX};
+use stylegestures_kernels::{
+    quantize_activations, quantize_activations_8bit, rows4_index, rows4_len, scalar, Kernels,
+    ShapeError, ACTIVATION_MAX, ACTIVATION_MAX_8BIT, INT_BLOCK,
+};
 
 /// Deterministic values in [-1, 1).
 fn values(n: usize, seed: u64) -> Vec<f32> {
@@ -345,6 +348,155 @@ fn int8_extremes_do_not_overflow() {
                 y[0]
             );
         }
+    }
+}
+
+/// `q` (row-major, `rows x cols`) in the four-row interleaved layout, its padding filled with
+/// `pad` (the kernels must ignore it).
+fn interleave(q: &[u8], rows: usize, cols: usize, pad: u8) -> Vec<u8> {
+    let mut out = vec![pad; rows4_len(rows, cols).unwrap()];
+    for r in 0..rows {
+        for c in 0..cols {
+            out[rows4_index(cols, r, c)] = q[r * cols + c];
+        }
+    }
+    out
+}
+
+/// The interleaved layout's definition, from the plain row-major computation: 8-bit
+/// activations, exact i32 sums per block of INT_BLOCK columns moved to f32 in order, then
+/// `total * (scale * x_scale)` (the epilogue every int8 path shares).
+fn rows4_reference(q: &[u8], s: &[f32], x: &[f32], y: &mut [f32], accumulate: bool) {
+    let cols = x.len();
+    let mut xq = vec![0i16; cols];
+    let Some(x_scale) = quantize_activations_8bit(x, &mut xq) else {
+        y.iter_mut().for_each(|v| *v = f32::NAN);
+        return;
+    };
+    for (r, yv) in y.iter_mut().enumerate() {
+        let mut total = 0f32;
+        for start in (0..cols).step_by(INT_BLOCK) {
+            let end = (start + INT_BLOCK).min(cols);
+            let block: i32 = (start..end)
+                .map(|c| (q[r * cols + c] as i8) as i32 * xq[c] as i32)
+                .sum();
+            total += block as f32;
+        }
+        let d = total * (s[r] * x_scale);
+        *yv = if accumulate { *yv + d } else { d };
+    }
+}
+
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|v| v.to_bits()).collect()
+}
+
+#[test]
+fn int8_rows4_every_variant_gives_the_layout_s_definition() {
+    // Rows: partial groups; columns: empty, partial and whole pieces, more than one block.
+    for rows in ROWS.into_iter().chain([16, 37]) {
+        for cols in COLS
+            .into_iter()
+            .chain([127, 128, 256, 257, 4096, 8192 + 33])
+        {
+            let (q, sb, s) = int8_matrix(rows, cols, 15 + cols as u64);
+            let w = interleave(&q, rows, cols, 0x5A);
+            let x: Vec<f32> = values(cols, 16 + rows as u64)
+                .iter()
+                .map(|v| 3.0 * v)
+                .collect();
+            let mut scratch = vec![0i16; cols];
+            for accumulate in [false, true] {
+                let mut want = vec![0.25f32; rows];
+                rows4_reference(&q, &s, &x, &mut want, accumulate);
+                for k in Kernels::available() {
+                    let mut y = vec![0.25f32; rows];
+                    k.matvec_i8_rows4(&w, &sb, &x, &mut scratch, &mut y, accumulate)
+                        .unwrap();
+                    assert_eq!(
+                        bits(&y),
+                        bits(&want),
+                        "{} int8 rows4 {rows}x{cols} (accumulate {accumulate})",
+                        k.name()
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn int8_rows4_is_within_its_activation_step_of_the_exact_product() {
+    // The dequantised weights times the f32 activations: the 8-bit activations are off by at
+    // most max|x| / 254 each, so a row is off by at most sum|w s| max|x| / 254 (plus f32
+    // rounding, far below).
+    let (rows, cols) = (9, 949);
+    let (q, sb, s) = int8_matrix(rows, cols, 3);
+    let w = interleave(&q, rows, cols, 0);
+    let x: Vec<f32> = values(cols, 4).iter().map(|v| 2.0 * v).collect();
+    let max = x.iter().fold(0f32, |m, v| m.max(v.abs())) as f64;
+    let mut scratch = vec![0i16; cols];
+    let mut y = vec![0f32; rows];
+    Kernels::SCALAR
+        .matvec_i8_rows4(&w, &sb, &x, &mut scratch, &mut y, false)
+        .unwrap();
+    for r in 0..rows {
+        let wr = |c: usize| (q[r * cols + c] as i8) as f64 * s[r] as f64;
+        let exact: f64 = (0..cols).map(|c| wr(c) * x[c] as f64).sum();
+        let bound: f64 =
+            (0..cols).map(|c| wr(c).abs()).sum::<f64>() * max / (2.0 * ACTIVATION_MAX_8BIT as f64);
+        assert!(
+            (y[r] as f64 - exact).abs() <= bound * 1.001 + 1e-6,
+            "row {r}: {} vs {exact} (bound {bound})",
+            y[r]
+        );
+    }
+}
+
+#[test]
+fn int8_rows4_extremes_non_finite_and_shapes() {
+    // Every weight -128 (flipped for VNNI to 0), every activation at -127: the largest block
+    // sum, and more than one block.
+    for cols in [4096, 4097, 3 * 4096] {
+        let w = interleave(&vec![0x80u8; cols], 1, cols, 0x80);
+        let sb = f32_bytes(&[1.0]);
+        let x = vec![-1.0f32; cols];
+        let mut scratch = vec![0i16; cols];
+        let want = 128.0 * cols as f64;
+        for k in Kernels::available() {
+            let mut y = [0f32];
+            k.matvec_i8_rows4(&w, &sb, &x, &mut scratch, &mut y, false)
+                .unwrap();
+            assert!(
+                ((y[0] as f64 - want) / want).abs() < 1e-6,
+                "{} {cols}: {} vs {want}",
+                k.name(),
+                y[0]
+            );
+        }
+    }
+    let (q, sb, _) = int8_matrix(6, 5, 9);
+    let w = interleave(&q, 6, 5, 0);
+    let mut scratch = [0i16; 5];
+    for k in Kernels::available() {
+        let mut y = vec![0f32; 6];
+        let x = [1.0, 2.0, f32::NAN, 0.0, 1.0];
+        k.matvec_i8_rows4(&w, &sb, &x, &mut scratch, &mut y, true)
+            .unwrap();
+        assert!(y.iter().all(|v| v.is_nan()), "{}", k.name());
+        let x = [0f32; 5];
+        assert_eq!(
+            k.matvec_i8_rows4(&w[1..], &sb, &x, &mut scratch, &mut y, false),
+            Err(ShapeError::Layout)
+        );
+        assert_eq!(
+            k.matvec_i8_rows4(&w, &sb[4..], &x, &mut scratch, &mut y, false),
+            Err(ShapeError::Scales)
+        );
+        assert_eq!(
+            k.matvec_i8_rows4(&w, &sb, &x, &mut scratch[..4], &mut y, false),
+            Err(ShapeError::Scratch)
+        );
     }
 }
 

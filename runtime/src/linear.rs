@@ -28,6 +28,9 @@ impl Linear<'_> {
             TensorData::I8 { scales, values } => {
                 k.matvec_i8(values, scales, x, self.scratch, y, accumulate)
             }
+            TensorData::I8Rows4 { scales, values } => {
+                k.matvec_i8_rows4(values, scales, x, self.scratch, y, accumulate)
+            }
         }
         .map_err(|_| Error::BadConfig("a weight tensor does not fit its input"))
     }

@@ -12,6 +12,32 @@ fn dtype_name(d: DType) -> &'static str {
     }
 }
 
+/// How the int8 matrices are stored: row-major (13-bit activations), interleaved per four
+/// rows (8-bit activations; format 7 exports of matrices wider than 256 columns), or both;
+/// `null` for a float model.
+fn int8_layout(b: &stylegestures_weights::Blob<'_>) -> serde_json::Value {
+    use stylegestures_weights::TensorData;
+    let (mut rows, mut interleaved) = (0, 0);
+    for st in b.steps.iter() {
+        let ts = st.layers.iter().flat_map(|l| [&l.w_ih, &l.w_hh]);
+        for t in ts.chain([&st.out_w, &st.inverse]) {
+            match t.data {
+                TensorData::I8 { .. } => rows += 1,
+                TensorData::I8Rows4 { .. } => interleaved += 1,
+                _ => {}
+            }
+        }
+    }
+    match (rows, interleaved) {
+        (0, 0) => serde_json::Value::Null,
+        (_, 0) => json!("row-major, 13-bit activations"),
+        (0, _) => json!("interleaved per 4 rows, 8-bit activations"),
+        (r, i) => json!(format!(
+            "mixed: {i} interleaved per 4 rows (8-bit activations), {r} row-major (13-bit activations)"
+        )),
+    }
+}
+
 /// Every fact `inspect` shows, as JSON.
 pub fn describe(model: &Model<'_>) -> serde_json::Value {
     let b = model.blob();
@@ -42,6 +68,7 @@ pub fn describe(model: &Model<'_>) -> serde_json::Value {
         "prior": match d.prior { Prior::Normal => "normal".to_string(), Prior::StudentT { df } => format!("student-t (df {df})") },
         "cond_dim": s.cond,
         "weights": quant,
+        "int8_layout": int8_layout(b),
         "weights_bytes": model.weight_bytes(),
         "arena_bytes": model.arena_len() * 4,
         // The shortest decimal of the stored f32 (0.7, not 0.699999988 as f64).
@@ -117,6 +144,7 @@ pub fn describe_text(model: &Model<'_>) -> String {
         "prior",
         "cond_dim",
         "weights",
+        "int8_layout",
         "weights_bytes",
         "arena_bytes",
         "default_temperature",

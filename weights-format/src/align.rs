@@ -27,7 +27,7 @@ fn for_each_payload<'a>(
     let mut tensor = |t: &mut Tensor<'a>| -> Result<()> {
         match &mut t.data {
             TensorData::F32(b) | TensorData::F16(b) => f(b),
-            TensorData::I8 { scales, values } => {
+            TensorData::I8 { scales, values } | TensorData::I8Rows4 { scales, values } => {
                 f(scales)?;
                 f(values)
             }

@@ -29,5 +29,5 @@ pub use error::{Error, Result};
 pub use schema::*;
 #[cfg(feature = "alloc")]
 pub use tensor::OwnedTensor;
-pub use tensor::{DType, Tensor, TensorData};
+pub use tensor::{rows4_index, rows4_len, DType, Tensor, TensorData, ROWS4_MIN_COLS, ROWS4_PIECE};
 pub use validate::ModelSizes;

@@ -4,7 +4,9 @@
 //! appends [`SynthesisDefaults`] and the [`CouplingScale`]; version 3 the optional
 //! [`StyleChannel`]; version 4 the optional [`RootMotion`]. Version 5 adds no section: it
 //! stores every tensor payload aligned to [`PAYLOAD_ALIGN`](crate::PAYLOAD_ALIGN) bytes
-//! (`align.rs`). Version 6 appends the optional start pose ([`Blob::start_pose`]).
+//! (`align.rs`). Version 6 appends the optional start pose ([`Blob::start_pose`]). Version 7
+//! adds no section: it allows int8 matrices interleaved per four rows
+//! ([`TensorData::I8Rows4`](crate::TensorData::I8Rows4)).
 
 use crate::{crc32, Error, Result, Tensor};
 use serde::{Deserialize, Serialize};
@@ -12,7 +14,7 @@ use serde::{Deserialize, Serialize};
 /// First four bytes of every blob.
 pub const MAGIC: [u8; 4] = *b"SGW\x01";
 /// The format version this build writes; it reads this one and every older one.
-pub const FORMAT_VERSION: u16 = 6;
+pub const FORMAT_VERSION: u16 = 7;
 /// The oldest format version this build reads.
 pub const OLDEST_FORMAT_VERSION: u16 = 1;
 /// Most flow steps a blob may hold (the GENEA entry has 16).

@@ -1,5 +1,6 @@
 //! Tensors as stored in the blob: a row-major matrix whose elements are f32, f16 or int8
-//! with one f32 scale per row. Data stay borrowed byte slices (little endian).
+//! with one f32 scale per row, or (format version 7) an int8 matrix interleaved per four
+//! rows. Data stay borrowed byte slices (little endian).
 
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -13,11 +14,45 @@ pub enum DType {
 }
 
 /// Stored elements. `I8` values dequantise as `values[r][c] as f32 * scales[r]`.
+///
+/// `I8Rows4` (format version 7) holds the same int8 values and scales with the rows
+/// interleaved per four, for kernels that read one stream: the rows padded to a multiple of
+/// four and each row to a multiple of [`ROWS4_PIECE`] columns; group `r / 4`, then piece
+/// `c / 64`, then row `r % 4`, then column `c % 64` ([`rows4_index`]). Its products take
+/// activations quantised to 8 bits (13 bits for `I8`): that is what lets a CPU with byte dot
+/// products multiply a cache line of weights in one instruction.
 #[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
 pub enum TensorData<'a> {
     F32(&'a [u8]),
     F16(&'a [u8]),
     I8 { scales: &'a [u8], values: &'a [u8] },
+    I8Rows4 { scales: &'a [u8], values: &'a [u8] },
+}
+
+/// Columns of one piece of the [`TensorData::I8Rows4`] layout (a cache line of each row).
+pub const ROWS4_PIECE: usize = 64;
+/// Int8 matrices of at least this many columns are written as [`TensorData::I8Rows4`];
+/// narrower ones stay row-major (padded to a piece they would grow more than 1.5x).
+pub const ROWS4_MIN_COLS: usize = 43;
+
+/// Bytes of the values of a `rows x cols` [`TensorData::I8Rows4`] matrix, `None` on overflow.
+pub fn rows4_len(rows: usize, cols: usize) -> Option<usize> {
+    rows.div_ceil(4)
+        .checked_mul(cols.div_ceil(ROWS4_PIECE))?
+        .checked_mul(4 * ROWS4_PIECE)
+}
+
+/// Where row `r`, column `c` of a `cols`-column [`TensorData::I8Rows4`] matrix is stored (the
+/// caller keeps `r` and `c` in range; `None` on overflow).
+pub fn rows4_index(cols: usize, r: usize, c: usize) -> Option<usize> {
+    let pieces = cols.div_ceil(ROWS4_PIECE);
+    (r / 4)
+        .checked_mul(pieces)?
+        .checked_add(c / ROWS4_PIECE)?
+        .checked_mul(4)?
+        .checked_add(r % 4)?
+        .checked_mul(ROWS4_PIECE)?
+        .checked_add(c % ROWS4_PIECE)
 }
 
 /// A row-major `rows x cols` matrix (a vector is `rows x 1`).
@@ -34,7 +69,7 @@ impl<'a> Tensor<'a> {
         match self.data {
             TensorData::F32(_) => DType::F32,
             TensorData::F16(_) => DType::F16,
-            TensorData::I8 { .. } => DType::I8,
+            TensorData::I8 { .. } | TensorData::I8Rows4 { .. } => DType::I8,
         }
     }
 
@@ -49,7 +84,9 @@ impl<'a> Tensor<'a> {
     pub fn byte_len(&self) -> usize {
         match self.data {
             TensorData::F32(b) | TensorData::F16(b) => b.len(),
-            TensorData::I8 { scales, values } => scales.len() + values.len(),
+            TensorData::I8 { scales, values } | TensorData::I8Rows4 { scales, values } => {
+                scales.len() + values.len()
+            }
         }
     }
 
@@ -61,6 +98,10 @@ impl<'a> Tensor<'a> {
             TensorData::F16(b) => Some(b.len()) == n.checked_mul(2),
             TensorData::I8 { scales, values } => {
                 values.len() == n && Some(scales.len()) == (self.rows as usize).checked_mul(4)
+            }
+            TensorData::I8Rows4 { scales, values } => {
+                Some(values.len()) == rows4_len(self.rows as usize, self.cols as usize)
+                    && Some(scales.len()) == (self.rows as usize).checked_mul(4)
             }
         };
         if ok {
@@ -90,15 +131,19 @@ impl<'a> Tensor<'a> {
                 let s = b.get(i.checked_mul(2)?..i.checked_mul(2)?.checked_add(2)?)?;
                 Some(half::f16::from_le_bytes([s[0], s[1]]).to_f32())
             }
-            TensorData::I8 { scales, values } => {
+            TensorData::I8 { scales, values } | TensorData::I8Rows4 { scales, values } => {
                 let cols = self.cols as usize;
-                if cols == 0 {
+                if cols == 0 || i >= self.numel().ok()? {
                     return None;
                 }
                 let r = i / cols;
                 let s = scales.get(r.checked_mul(4)?..r.checked_mul(4)?.checked_add(4)?)?;
                 let scale = f32::from_le_bytes([s[0], s[1], s[2], s[3]]);
-                Some(*values.get(i)? as i8 as f32 * scale)
+                let at = match self.data {
+                    TensorData::I8Rows4 { .. } => rows4_index(cols, r, i % cols)?,
+                    _ => i,
+                };
+                Some(*values.get(at)? as i8 as f32 * scale)
             }
         }
     }
@@ -110,7 +155,7 @@ impl<'a> Tensor<'a> {
             Err(_) => return false,
         };
         match self.data {
-            TensorData::I8 { scales, .. } => scales
+            TensorData::I8 { scales, .. } | TensorData::I8Rows4 { scales, .. } => scales
                 .chunks_exact(4)
                 .all(|s| f32::from_le_bytes([s[0], s[1], s[2], s[3]]).is_finite()),
             _ => (0..n).all(|i| self.get(i).is_some_and(f32::is_finite)),
@@ -129,13 +174,17 @@ mod owned {
         pub rows: u32,
         pub cols: u32,
         pub dtype: DType,
+        /// Int8 only: `values` are in the [`TensorData::I8Rows4`] layout.
+        pub rows4: bool,
         pub values: Vec<u8>,
         pub scales: Vec<u8>,
     }
 
     impl OwnedTensor {
         /// Stores `data` (row-major, `rows * cols` values) as `dtype`. Int8 uses symmetric
-        /// per-row scales `max|row| / 127` (a zero row gets scale 0).
+        /// per-row scales `max|row| / 127` (a zero row gets scale 0); a matrix of
+        /// [`ROWS4_MIN_COLS`] columns or more is laid out as [`TensorData::I8Rows4`] (zero
+        /// padding).
         pub fn quantize(rows: usize, cols: usize, data: &[f32], dtype: DType) -> Result<Self> {
             let n = rows.checked_mul(cols).ok_or(Error::SizeOverflow)?;
             if data.len() != n {
@@ -169,10 +218,23 @@ mod owned {
                     }
                 }
             }
+            let rows4 = dtype == DType::I8 && cols >= ROWS4_MIN_COLS;
+            if rows4 {
+                let mut interleaved =
+                    alloc::vec![0u8; rows4_len(rows, cols).ok_or(Error::SizeOverflow)?];
+                for (r, row) in values.chunks_exact(cols).enumerate() {
+                    for (c, &v) in row.iter().enumerate() {
+                        let at = rows4_index(cols, r, c).ok_or(Error::SizeOverflow)?;
+                        interleaved[at] = v;
+                    }
+                }
+                values = interleaved;
+            }
             Ok(OwnedTensor {
                 rows: rows32,
                 cols: cols32,
                 dtype,
+                rows4,
                 values,
                 scales,
             })
@@ -188,6 +250,10 @@ mod owned {
             let data = match self.dtype {
                 DType::F32 => TensorData::F32(&self.values),
                 DType::F16 => TensorData::F16(&self.values),
+                DType::I8 if self.rows4 => TensorData::I8Rows4 {
+                    scales: &self.scales,
+                    values: &self.values,
+                },
                 DType::I8 => TensorData::I8 {
                     scales: &self.scales,
                     values: &self.values,

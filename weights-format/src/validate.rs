@@ -118,6 +118,16 @@ fn finite_positive(t: &Tensor<'_>) -> bool {
         .is_ok_and(|n| (0..n).all(|i| t.get(i).is_some_and(|v| v.is_finite() && v > 0.0)))
 }
 
+/// Whether any matrix of `step` is stored as [`crate::TensorData::I8Rows4`] (format
+/// version 7).
+fn holds_rows4(step: &crate::Step<'_>) -> bool {
+    let rows4 = |t: &Tensor<'_>| matches!(t.data, crate::TensorData::I8Rows4 { .. });
+    rows4(&step.inverse)
+        || rows4(&step.out_w)
+        || step.layers.iter().any(|l| rows4(&l.w_ih) || rows4(&l.w_hh))
+        || step.forward.as_ref().is_some_and(|f| rows4(&f.weight))
+}
+
 fn count_names(names: &str) -> usize {
     if names.is_empty() {
         0
@@ -278,6 +288,11 @@ impl Blob<'_> {
             ));
         }
         for step in &self.steps {
+            if self.version < 7 && holds_rows4(step) {
+                return Err(Error::BadTensor(
+                    "a blob before version 7 cannot hold interleaved int8 matrices",
+                ));
+            }
             step.inverse
                 .expect_shape(s.pose, s.pose, "inverse must be [D, D]")?;
             vector(&step.inverse_bias, s.pose, "inverse_bias must be [D]")?;

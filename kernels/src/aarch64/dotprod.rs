@@ -8,8 +8,8 @@
 //! (the total is what the other variants compute, below 2^31 by `INT_BLOCK`), so the results
 //! are the same bits as the scalar reference's.
 
-use crate::int_rows4;
 use crate::scalar;
+use crate::{int_rows4, int_rows4_interleaved};
 use core::arch::aarch64::*;
 use core::arch::asm;
 
@@ -47,6 +47,35 @@ fn matvec_i8_rows(
         |r, x| dot4([r, r, r, r], x)[0],
         |r, x| dot4(r, x),
     )
+}
+
+pub(super) fn matvec_i8_rows4(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    // SAFETY: only reachable through `super::neon_dotprod()`, which checked NEON and the
+    // dot-product extension.
+    unsafe { matvec_i8_rows4_pieces(values, scales, x, xq, y, accumulate) }
+}
+
+/// The interleaved layout, each piece's four rows through [`dot4`] (8-bit activations split
+/// as 13-bit ones are: the high byte is then -1, 0 or 1).
+#[target_feature(enable = "neon,dotprod")]
+fn matvec_i8_rows4_pieces(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    int_rows4_interleaved(values, scales, x, xq, y, accumulate, split_bytes, |r, x| {
+        dot4(r, x)
+    })
 }
 
 /// Rewrites each full group of 16 quantised activations, in place, as its 16 low bytes then

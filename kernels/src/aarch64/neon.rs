@@ -4,7 +4,7 @@
 
 use crate::activation::{gru_cell_with, lstm_cell_with, sigmoid, tanh};
 use crate::scalar;
-use crate::{float_rows, int_rows};
+use crate::{float_rows, int_rows, int_rows4_interleaved};
 use core::arch::aarch64::*;
 
 pub(super) fn matvec_f32(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
@@ -52,6 +52,32 @@ fn matvec_i8_rows(
     accumulate: bool,
 ) {
     int_rows(values, scales, x, xq, y, accumulate, |r, x| dot_i8(r, x))
+}
+
+pub(super) fn matvec_i8_rows4(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    // SAFETY: as in `matvec_f32`, the CPU has NEON.
+    unsafe { matvec_i8_rows4_pieces(values, scales, x, xq, y, accumulate) }
+}
+
+/// The interleaved layout, each piece's four rows through this variant's row dot.
+#[target_feature(enable = "neon")]
+fn matvec_i8_rows4_pieces(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    let dot4 = |r: [&[u8]; 4], x: &[i16]| r.map(|r| dot_i8(r, x));
+    int_rows4_interleaved(values, scales, x, xq, y, accumulate, |_| {}, dot4)
 }
 
 /// `row` holds `x.len()` little-endian f32 (checked by the caller's chunking).

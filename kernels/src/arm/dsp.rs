@@ -5,7 +5,7 @@
 //! two activation loads and two SMLAD. The sums are exact i32 as in every variant, so the
 //! results are the scalar reference's bits.
 
-use crate::int_rows4;
+use crate::{int_rows4, int_rows4_interleaved};
 
 /// `acc + lo(a) lo(b) + hi(a) hi(b)`, lanes signed 16-bit.
 #[inline(always)]
@@ -108,4 +108,18 @@ pub(super) fn matvec_i8(
         ]
     };
     int_rows4(values, scales, x, xq, y, accumulate, arrange, dot_i8, dot4)
+}
+
+/// The interleaved layout, each piece's rows through [`dot_i8`] (pieces start on groups of
+/// four).
+pub(super) fn matvec_i8_rows4(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    let dot4 = |r: [&[u8]; 4], x: &[i16]| r.map(|r| dot_i8(r, x));
+    int_rows4_interleaved(values, scales, x, xq, y, accumulate, arrange, dot4)
 }

@@ -15,6 +15,7 @@ pub(crate) fn dsp() -> Option<Kernels> {
         f32: crate::scalar::matvec_f32,
         f16: crate::scalar::matvec_f16,
         i8: dsp::matvec_i8,
+        i8_rows4: dsp::matvec_i8_rows4,
         lstm: crate::scalar::lstm_cell,
         gru: crate::scalar::gru_cell,
         sum_words: crate::scalar::sum_words,

@@ -3,8 +3,11 @@
 //! columns go sixteen at a time with the activations in registers; longer rows four at a
 //! time. Every path gives the scalar reference's bits.
 
-use super::prefetch_ahead;
-use crate::{int_rows4, int_rows4_quantised, quantize_or_nan_rows};
+use super::{each16, prefetch_ahead, prefetch_far};
+use crate::{
+    int_rows4, int_rows4_interleaved, int_rows4_quantised, interleaved_groups, nan_rows_unless,
+    quantize_into, quantize_or_nan_rows, ACTIVATION_MAX_8BIT, ROWS4_PIECE,
+};
 use core::arch::x86_64::*;
 
 pub(super) fn matvec_i8(
@@ -31,6 +34,234 @@ pub(super) fn matvec_i8_vnni(
     // SAFETY: only reachable through `super::avx512vnni()`, which checked AVX-512 F, BW, VL
     // and VNNI.
     unsafe { rows_i8_vnni(values, scales, x, xq, y, accumulate) }
+}
+
+pub(super) fn matvec_i8_rows4(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    // SAFETY: only reachable through `super::avx512()`, which checked that the CPU has
+    // AVX-512 F, BW and VL.
+    unsafe { rows4_pieces(values, scales, x, xq, y, accumulate) }
+}
+
+/// The interleaved layout without VNNI: each piece's four rows through the four-row dot.
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn rows4_pieces(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    int_rows4_interleaved(
+        values,
+        scales,
+        x,
+        xq,
+        y,
+        accumulate,
+        |_| {},
+        |r, x| dot4_i8(r, x),
+    )
+}
+
+pub(super) fn matvec_i8_rows4_vnni(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    // SAFETY: only reachable through `super::avx512vnni()`, which checked AVX-512 F, BW, VL
+    // and VNNI.
+    unsafe { rows4_vnni(values, scales, x, xq, y, accumulate) }
+}
+
+/// The interleaved layout with byte dot products: the activations quantised to bytes (in
+/// the i16 scratch), then per piece one load, one XOR and one `vpdpbusd` per row. `vpdpbusd`
+/// multiplies unsigned by signed bytes, so the weights go in flipped, `w ^ 0x80 = w + 128`
+/// as unsigned, and each row's sum is `sum((w + 128) x) - 128 sum(x)`: exact in i32, so the
+/// same bits as the scalar reference.
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vnni")]
+fn rows4_vnni(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    let cols = x.len();
+    // SAFETY: i8 has alignment 1 and every bit pattern is valid as i8 and as i16, so the
+    // scratch's bytes can be viewed as 2 len i8; the view takes over the borrow of `xq`.
+    let bytes =
+        unsafe { core::slice::from_raw_parts_mut(xq.as_mut_ptr().cast::<i8>(), 2 * xq.len()) };
+    let Some(xb) = bytes.get_mut(..cols) else {
+        return;
+    };
+    let scale = quantize_into(x, xb, ACTIVATION_MAX_8BIT, |q| q as i8);
+    let Some(x_scale) = nan_rows_unless(scale, y) else {
+        return;
+    };
+    if (1..=SHORT_ROW).contains(&cols) && y.len() >= 16 {
+        // One block: sixteen rows at a time with the activations in registers, the last
+        // rows % 16 through the group loop below.
+        let sixteen = y.len() / 16 * 16;
+        let group_bytes = cols.div_ceil(ROWS4_PIECE) * 4 * ROWS4_PIECE;
+        let (Some((v16, v_rest)), Some((s16, s_rest))) = (
+            values.split_at_checked(sixteen / 4 * group_bytes),
+            scales.split_at_checked(sixteen * 4),
+        ) else {
+            return;
+        };
+        let (y16, y_rest) = y.split_at_mut(sixteen);
+        let x_sum = activation_sum(xb);
+        let xb: &[i8] = xb;
+        match cols.div_ceil(ROWS4_PIECE) {
+            1 => short_rows4_vnni::<1>(v16, s16, xb, x_sum, x_scale, y16, accumulate),
+            2 => short_rows4_vnni::<2>(v16, s16, xb, x_sum, x_scale, y16, accumulate),
+            3 => short_rows4_vnni::<3>(v16, s16, xb, x_sum, x_scale, y16, accumulate),
+            _ => short_rows4_vnni::<4>(v16, s16, xb, x_sum, x_scale, y16, accumulate),
+        }
+        return interleaved_groups(v_rest, s_rest, xb, x_scale, y_rest, accumulate, |w, xb| {
+            block_vnni(w, xb).map(|s| s.wrapping_sub(x_sum.wrapping_mul(128)))
+        });
+    }
+    // sum(x) of the last block seen: every group of a matrix of one block (up to INT_BLOCK
+    // columns) reuses it.
+    let last_sum = core::cell::Cell::new((core::ptr::null::<i8>(), 0usize, 0i32));
+    interleaved_groups(values, scales, xb, x_scale, y, accumulate, |w, xb| {
+        let key = (xb.as_ptr(), xb.len());
+        let (p, n, s) = last_sum.get();
+        let x_sum = if (p, n) == key {
+            s
+        } else {
+            let s = activation_sum(xb);
+            last_sum.set((key.0, key.1, s));
+            s
+        };
+        let sums = block_vnni(w, xb);
+        sums.map(|s| s.wrapping_sub(x_sum.wrapping_mul(128)))
+    })
+}
+
+/// Interleaved rows of `xb.len()` columns, more than `64 (NC - 1)` and at most `64 NC`,
+/// sixteen (four groups, one run of bytes) at a time with the activations in `NC` registers:
+/// per row its pieces' loads, XORs and `vpdpbusd`s, then per sixteen rows one [`reduce16`],
+/// the `128 sum(x)` correction and the vector epilogue. The same integer sums and float
+/// operations per row as [`interleaved_groups`] with one block, so the same bits. `y.len()`
+/// is a multiple of 16, and `values` and `scales` hold its rows.
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vnni")]
+#[inline]
+fn short_rows4_vnni<const NC: usize>(
+    values: &[u8],
+    scales: &[u8],
+    xb: &[i8],
+    x_sum: i32,
+    x_scale: f32,
+    y: &mut [f32],
+    accumulate: bool,
+) {
+    let n = xb.len();
+    let group = NC * 4 * ROWS4_PIECE;
+    if n <= ROWS4_PIECE * (NC - 1)
+        || n > ROWS4_PIECE * NC
+        || values.len() < y.len() / 4 * group
+        || scales.len() < y.len() * 4
+    {
+        return;
+    }
+    // SAFETY: piece k's enabled lanes are xb[64 k .. min(64 k + 64, n)]; masked-off lanes are
+    // not read.
+    let x_regs: [__m512i; NC] = core::array::from_fn(|k| unsafe {
+        _mm512_maskz_loadu_epi8(
+            lanes64(n - ROWS4_PIECE * k),
+            xb.as_ptr().add(ROWS4_PIECE * k),
+        )
+    });
+    let flip = _mm512_set1_epi8(i8::MIN);
+    let correction = _mm512_set1_epi32(x_sum.wrapping_mul(128));
+    let xs = _mm512_set1_ps(x_scale);
+    for (g, out) in y.chunks_exact_mut(16).enumerate() {
+        let base = values.as_ptr().wrapping_add(g * 4 * group);
+        let dot = |row: usize| {
+            let rows = base.wrapping_add(row / 4 * group + row % 4 * ROWS4_PIECE);
+            let mut a = _mm512_setzero_si512();
+            for (k, &x) in x_regs.iter().enumerate() {
+                // SAFETY: this row's piece k lies in the sixteen rows' bytes (checked above).
+                let w = unsafe { _mm512_loadu_si512(rows.add(k * 4 * ROWS4_PIECE).cast()) };
+                a = _mm512_dpbusd_epi32(a, _mm512_xor_si512(w, flip), x);
+            }
+            a
+        };
+        let t = _mm512_sub_epi32(reduce16(each16(dot)), correction);
+        store16(out, _mm512_cvtepi32_ps(t), scales, g, xs, accumulate);
+    }
+}
+
+/// The mask of the first `n` of 64 byte lanes.
+#[inline(always)]
+fn lanes64(n: usize) -> __mmask64 {
+    if n >= 64 {
+        u64::MAX
+    } else {
+        (1u64 << n) - 1
+    }
+}
+
+/// `sum(x)` of one block of byte activations, exact in i32 (`vpdpbusd` against ones).
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vnni")]
+#[inline]
+fn activation_sum(xb: &[i8]) -> i32 {
+    let ones = _mm512_set1_epi8(1);
+    let mut acc = _mm512_setzero_si512();
+    let mut c = 0;
+    while c < xb.len() {
+        // SAFETY: the enabled lanes are xb[c .. min(c + 64, len)]; masked-off lanes are not
+        // read.
+        let xv = unsafe { _mm512_maskz_loadu_epi8(lanes64(xb.len() - c), xb.as_ptr().add(c)) };
+        acc = _mm512_dpbusd_epi32(acc, ones, xv);
+        c += ROWS4_PIECE;
+    }
+    _mm512_reduce_add_epi32(acc)
+}
+
+/// The four rows' `sum((w + 128) x)` over one group's block: `w` holds 256 bytes per piece
+/// (rows 0-3, 64 columns each), `xb` the block's activations (lanes past its end read as 0,
+/// so the padding's weights count for nothing).
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512vnni")]
+#[inline]
+fn block_vnni(w: &[u8], xb: &[i8]) -> [i32; 4] {
+    let n = xb.len();
+    let pieces = n.div_ceil(ROWS4_PIECE);
+    if w.len() < pieces * 4 * ROWS4_PIECE {
+        return [0; 4];
+    }
+    let flip = _mm512_set1_epi8(i8::MIN);
+    let mut acc = [_mm512_setzero_si512(); 4];
+    let wp = w.as_ptr();
+    for k in 0..pieces {
+        let c = k * ROWS4_PIECE;
+        // SAFETY: the enabled lanes are xb[c .. min(c + 64, n)]; masked-off lanes are not
+        // read.
+        let xv = unsafe { _mm512_maskz_loadu_epi8(lanes64(n - c), xb.as_ptr().add(c)) };
+        let piece = wp.wrapping_add(4 * c);
+        prefetch_far(piece);
+        for (r, a) in acc.iter_mut().enumerate() {
+            let line = piece.wrapping_add(r * ROWS4_PIECE);
+            // SAFETY: piece k's four 64-byte rows are inside `w` (checked above).
+            let wv = unsafe { _mm512_loadu_si512(line.cast()) };
+            *a = _mm512_dpbusd_epi32(*a, _mm512_xor_si512(wv, flip), xv);
+        }
+    }
+    reduce4(acc)
 }
 
 /// `acc + w * x` for the 32 int8 weights at `p` widened to i16, pairwise: `vpmaddwd` then

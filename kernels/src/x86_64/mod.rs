@@ -29,6 +29,14 @@ fn prefetch_ahead(at: *const u8) {
     _mm_prefetch::<_MM_HINT_T1>(at.wrapping_add(PREFETCH_FAR).cast());
 }
 
+/// Prefetches the weight bytes [`PREFETCH_FAR`] after `at` into the L2 only: for the
+/// interleaved int8 layout, one stream that the hardware prefetcher follows into the L1.
+#[target_feature(enable = "sse")]
+#[inline]
+fn prefetch_far(at: *const u8) {
+    _mm_prefetch::<_MM_HINT_T1>(at.wrapping_add(PREFETCH_FAR).cast());
+}
+
 /// `[f(0), f(1), .., f(15)]`, written out: the sixteen-row dots' sums then stay in registers,
 /// where `core::array::from_fn`'s loop kept them on the stack.
 #[inline(always)]
@@ -72,6 +80,7 @@ pub(crate) fn avx2() -> Option<Kernels> {
         f32: avx2::matvec_f32,
         f16: avx2::matvec_f16,
         i8: avx2::matvec_i8,
+        i8_rows4: avx2::matvec_i8_rows4,
         lstm: avx2::lstm_cell,
         gru: avx2::gru_cell,
         sum_words: avx2::sum_words,
@@ -85,6 +94,7 @@ pub(crate) fn avx512() -> Option<Kernels> {
         f32: avx512::matvec_f32,
         f16: avx512::matvec_f16,
         i8: avx512_int8::matvec_i8,
+        i8_rows4: avx512_int8::matvec_i8_rows4,
         lstm: avx512::lstm_cell,
         gru: avx512::gru_cell,
         sum_words: avx512::sum_words,
@@ -98,6 +108,7 @@ pub(crate) fn avx512vnni() -> Option<Kernels> {
         f32: avx512::matvec_f32,
         f16: avx512::matvec_f16,
         i8: avx512_int8::matvec_i8_vnni,
+        i8_rows4: avx512_int8::matvec_i8_rows4_vnni,
         lstm: avx512::lstm_cell,
         gru: avx512::gru_cell,
         sum_words: avx512::sum_words,
