@@ -4,7 +4,10 @@
 
 use crate::activation::{gru_cell_with, lstm_cell_with};
 use crate::typed::{f32s, u16s};
-use crate::{float_rows, int_rows, int_rows4_interleaved, typed_rows};
+use crate::{
+    float_rows, int_rows, interleaved_groups, nan_rows_unless, quantize_activations_8bit,
+    typed_rows, ROWS4_PIECE,
+};
 
 const LANES: usize = 8;
 
@@ -116,7 +119,36 @@ pub(crate) fn matvec_i8_rows4(
     y: &mut [f32],
     accumulate: bool,
 ) {
-    int_rows4_interleaved(values, scales, x, xq, y, accumulate, |_| {}, dot4_i8)
+    let Some(x_scale) = nan_rows_unless(quantize_activations_8bit(x, xq), y) else {
+        return;
+    };
+    let xq: &[i16] = xq;
+    interleaved_groups(values, scales, xq, x_scale, y, accumulate, block_i8_rows4)
+}
+
+/// The four rows' exact sums over one group's block of the interleaved layout: per piece and
+/// column, the activation loaded once for the four rows (64 bytes apart), one accumulator
+/// per row.
+#[inline]
+pub fn block_i8_rows4(bytes: &[u8], xq: &[i16]) -> [i32; 4] {
+    let mut acc = [0i32; 4];
+    for (piece, xp) in bytes
+        .chunks_exact(4 * ROWS4_PIECE)
+        .zip(xq.chunks(ROWS4_PIECE))
+    {
+        let (rows, _) = piece.as_chunks::<ROWS4_PIECE>();
+        let [r0, r1, r2, r3] = rows else {
+            continue;
+        };
+        let columns = xp.iter().zip(r0).zip(r1).zip(r2).zip(r3);
+        for ((((&x, &w0), &w1), &w2), &w3) in columns {
+            let x = x as i32;
+            for (a, w) in acc.iter_mut().zip([w0, w1, w2, w3]) {
+                *a = a.wrapping_add(w as i8 as i32 * x);
+            }
+        }
+    }
+    acc
 }
 
 /// [`dot_i8`] of four rows against the same activations.

@@ -5,7 +5,9 @@
 //! two activation loads and two SMLAD. The sums are exact i32 as in every variant, so the
 //! results are the scalar reference's bits.
 
-use crate::{int_rows4, int_rows4_interleaved};
+use crate::{
+    int_rows4, interleaved_groups, nan_rows_unless, quantize_activations_8bit, ROWS4_PIECE,
+};
 
 /// `acc + lo(a) lo(b) + hi(a) hi(b)`, lanes signed 16-bit.
 #[inline(always)]
@@ -110,8 +112,8 @@ pub(super) fn matvec_i8(
     int_rows4(values, scales, x, xq, y, accumulate, arrange, dot_i8, dot4)
 }
 
-/// The interleaved layout, each piece's rows through [`dot_i8`] (pieces start on groups of
-/// four).
+/// The interleaved layout: 8-bit activations arranged as for [`dot_i8`] (pieces start on
+/// groups of four), each row's accumulator carried across its pieces.
 pub(super) fn matvec_i8_rows4(
     values: &[u8],
     scales: &[u8],
@@ -120,6 +122,52 @@ pub(super) fn matvec_i8_rows4(
     y: &mut [f32],
     accumulate: bool,
 ) {
-    let dot4 = |r: [&[u8]; 4], x: &[i16]| r.map(|r| dot_i8(r, x));
-    int_rows4_interleaved(values, scales, x, xq, y, accumulate, arrange, dot4)
+    let Some(x_scale) = nan_rows_unless(quantize_activations_8bit(x, xq), y) else {
+        return;
+    };
+    arrange(xq);
+    let xq: &[i16] = xq;
+    interleaved_groups(values, scales, xq, x_scale, y, accumulate, block_i8_rows4)
+}
+
+/// The little-endian words of `p` (a multiple of four bytes long).
+fn words(p: &[u8]) -> impl Iterator<Item = u32> + '_ {
+    p.chunks_exact(4)
+        .map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]))
+}
+
+/// The four rows' exact sums over one group's block of the interleaved layout: per four
+/// columns, the two arranged activation words loaded once for the four rows (64 bytes apart),
+/// then per row one weight word, two SXTB16 and two SMLAD.
+fn block_i8_rows4(bytes: &[u8], xq: &[i16]) -> [i32; 4] {
+    let mut acc = [0i32; 4];
+    for (piece, xp) in bytes
+        .chunks_exact(4 * ROWS4_PIECE)
+        .zip(xq.chunks(ROWS4_PIECE))
+    {
+        let (p0, rest) = piece.split_at(ROWS4_PIECE);
+        let (p1, rest) = rest.split_at(ROWS4_PIECE);
+        let (p2, p3) = rest.split_at(ROWS4_PIECE);
+        let xs = xp.chunks_exact(4);
+        let x_tail = xs.remainder();
+        let columns = xs
+            .zip(words(p0))
+            .zip(words(p1))
+            .zip(words(p2))
+            .zip(words(p3));
+        for ((((x, w0), w1), w2), w3) in columns {
+            let (x02, x13) = (pair(x[0], x[1]), pair(x[2], x[3]));
+            for (a, w) in acc.iter_mut().zip([w0, w1, w2, w3]) {
+                *a = smlad(sxtb16(w), x02, *a);
+                *a = smlad(sxtb16_ror8(w), x13, *a);
+            }
+        }
+        let done = xp.len() - x_tail.len();
+        for (a, row) in acc.iter_mut().zip([p0, p1, p2, p3]) {
+            for (&w, &x) in row[done..].iter().zip(x_tail) {
+                *a = a.wrapping_add(w as i8 as i32 * x as i32);
+            }
+        }
+    }
+    acc
 }

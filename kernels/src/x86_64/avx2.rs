@@ -3,7 +3,10 @@
 use super::prefetch_ahead;
 use crate::activation::{gru_cell_with, lstm_cell_with, sigmoid, tanh};
 use crate::scalar;
-use crate::{float_rows, int_rows, int_rows4_interleaved};
+use crate::{
+    float_rows, int_rows, interleaved_groups, nan_rows_unless, quantize_activations_8bit,
+    ROWS4_PIECE,
+};
 use core::arch::x86_64::*;
 
 pub(super) fn matvec_f32(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
@@ -66,7 +69,7 @@ pub(super) fn matvec_i8_rows4(
     unsafe { matvec_i8_rows4_pieces(values, scales, x, xq, y, accumulate) }
 }
 
-/// The interleaved layout, each piece's four rows through this variant's row dot.
+/// The interleaved layout: 8-bit activations, each group's block through [`block_i8_rows4`].
 #[target_feature(enable = "avx2")]
 fn matvec_i8_rows4_pieces(
     values: &[u8],
@@ -76,8 +79,57 @@ fn matvec_i8_rows4_pieces(
     y: &mut [f32],
     accumulate: bool,
 ) {
-    let dot4 = |r: [&[u8]; 4], x: &[i16]| r.map(|r| dot_i8(r, x));
-    int_rows4_interleaved(values, scales, x, xq, y, accumulate, |_| {}, dot4)
+    let Some(x_scale) = nan_rows_unless(quantize_activations_8bit(x, xq), y) else {
+        return;
+    };
+    let xq: &[i16] = xq;
+    interleaved_groups(values, scales, xq, x_scale, y, accumulate, |w, x| {
+        block_i8_rows4(w, x)
+    })
+}
+
+/// The four rows' exact sums over one group's block of the interleaved layout (256 bytes per
+/// piece): each row's 64 bytes widened to i16 and multiplied pairwise (`vpmaddwd`) with the
+/// piece's activations, loaded once for the four rows. Past the block's last column the
+/// activations read as zero (a zeroed copy), so the padding's weights count for nothing.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn block_i8_rows4(w: &[u8], xq: &[i16]) -> [i32; 4] {
+    let n = xq.len();
+    let pieces = n.div_ceil(ROWS4_PIECE);
+    if w.len() < pieces * 4 * ROWS4_PIECE {
+        return [0; 4];
+    }
+    let mut acc = [_mm256_setzero_si256(); 4];
+    for k in 0..pieces {
+        let c = k * ROWS4_PIECE;
+        let mut last = [0i16; ROWS4_PIECE];
+        let xs = match xq.get(c..c + ROWS4_PIECE) {
+            Some(xs) => xs,
+            None => {
+                last[..n - c].copy_from_slice(&xq[c..]);
+                &last
+            }
+        };
+        // SAFETY: `xs` is 64 i16: four loads of 16.
+        let xv: [__m256i; 4] =
+            core::array::from_fn(|j| unsafe { _mm256_loadu_si256(xs.as_ptr().add(16 * j).cast()) });
+        let piece = w.as_ptr().wrapping_add(4 * c);
+        prefetch_ahead(piece);
+        for (r, a) in acc.iter_mut().enumerate() {
+            for (j, &x) in xv.iter().enumerate() {
+                // SAFETY: piece k's four 64-byte rows are inside `w` (checked above): 16
+                // bytes of row r from column 16 j.
+                let wv = unsafe {
+                    _mm256_cvtepi8_epi16(_mm_loadu_si128(
+                        piece.add(r * ROWS4_PIECE + 16 * j).cast(),
+                    ))
+                };
+                *a = _mm256_add_epi32(*a, _mm256_madd_epi16(wv, x));
+            }
+        }
+    }
+    acc.map(|a| hsum_epi32(a))
 }
 
 #[target_feature(enable = "avx2")]
