@@ -7,8 +7,14 @@
 //! bytes, as the weight blob holds it:
 //! - f32 and f16 weights multiply f32 activations;
 //! - int8 weights (one f32 scale per row) multiply activations quantised to 13-bit integers
-//!   per vector ([`quantize_activations`]), accumulated exactly in i32. Every variant gives
-//!   bit-identical int8 results; f32 and f16 results differ only by summation order.
+//!   per vector ([`quantize_activations`]), accumulated exactly in i32;
+//! - int8 weights interleaved per four rows ([`rows4_index`], [`Kernels::matvec_i8_rows4`])
+//!   multiply activations quantised to 8 bits ([`quantize_activations_8bit`]): one stream of
+//!   64-byte lines for four rows, and on AVX-512 VNNI one byte dot product (`vpdpbusd`) per
+//!   line.
+//!
+//! Every variant gives bit-identical int8 results; f32 and f16 results differ only by
+//! summation order.
 //!
 //! Which variant runs: [`Kernels::best`]. With the `std` feature it detects CPU features at
 //! run time (call it once, at load); without, it picks what `cfg(target_feature)` enables.
@@ -484,6 +490,24 @@ pub(crate) fn quantize_or_nan_rows(x: &[f32], xq: &mut [i16], y: &mut [f32]) -> 
     nan_rows_unless(quantize_activations(x, xq), y)
 }
 
+/// `x` quantised to 8 bits ([`quantize_activations_8bit`]) as bytes, in the first `x.len()`
+/// bytes of the i16 scratch `xq`, with the scale: for variants that multiply bytes. For a
+/// non-finite `x`, every row of `y` set to NaN and `None`.
+#[inline(always)]
+pub(crate) fn quantize_8bit_bytes<'s>(
+    x: &[f32],
+    xq: &'s mut [i16],
+    y: &mut [f32],
+) -> Option<(&'s [i8], f32)> {
+    // SAFETY: i8 has alignment 1 and every bit pattern is valid as i8 and as i16, so the
+    // scratch's bytes can be viewed as 2 len i8; the view takes over the borrow of `xq`.
+    let bytes =
+        unsafe { core::slice::from_raw_parts_mut(xq.as_mut_ptr().cast::<i8>(), 2 * xq.len()) };
+    let xb = bytes.get_mut(..x.len())?;
+    let scale = nan_rows_unless(quantize_into(x, xb, ACTIVATION_MAX_8BIT, |q| q as i8), y)?;
+    Some((xb, scale))
+}
+
 /// `scale`, or, when it is `None` (a non-finite input), every row of `y` set to NaN.
 #[inline(always)]
 pub(crate) fn nan_rows_unless(scale: Option<f32>, y: &mut [f32]) -> Option<f32> {
@@ -491,31 +515,6 @@ pub(crate) fn nan_rows_unless(scale: Option<f32>, y: &mut [f32]) -> Option<f32> 
         y.iter_mut().for_each(|v| *v = f32::NAN);
     }
     scale
-}
-
-/// The row loop of the four-row interleaved layout ([`rows4_index`]) for a variant with a
-/// four-row dot of row-major slices: quantises `x` to 8 bits into `xq`, lets `arrange` reorder
-/// them (as for [`int_rows4`]; pieces start on multiples of 64, so on every group boundary),
-/// then sums `dot4` over each block's pieces. A non-finite `x` gives NaN rows.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn int_rows4_interleaved(
-    values: &[u8],
-    scales: &[u8],
-    x: &[f32],
-    xq: &mut [i16],
-    y: &mut [f32],
-    accumulate: bool,
-    arrange: impl Fn(&mut [i16]),
-    dot4: impl Fn([&[u8]; 4], &[i16]) -> [i32; 4],
-) {
-    let Some(x_scale) = nan_rows_unless(quantize_activations_8bit(x, xq), y) else {
-        return;
-    };
-    arrange(xq);
-    interleaved_groups(values, scales, xq, x_scale, y, accumulate, |bytes, xb| {
-        pieces_dot4(bytes, xb, &dot4)
-    })
 }
 
 /// The group loop of the interleaved layout on quantised activations: for each group of four
@@ -561,28 +560,6 @@ pub(crate) fn interleaved_groups<T>(
             store(yv, t * (s * x_scale), accumulate);
         }
     }
-}
-
-/// One group's block of the interleaved layout through a four-row dot of row-major slices,
-/// piece by piece: each piece's four rows are 64-byte runs (cut to the block's columns).
-#[inline(always)]
-pub(crate) fn pieces_dot4(
-    bytes: &[u8],
-    xq: &[i16],
-    dot4: impl Fn([&[u8]; 4], &[i16]) -> [i32; 4],
-) -> [i32; 4] {
-    let mut sums = [0i32; 4];
-    for (piece, xp) in bytes
-        .chunks_exact(4 * ROWS4_PIECE)
-        .zip(xq.chunks(ROWS4_PIECE))
-    {
-        let rows: [&[u8]; 4] =
-            core::array::from_fn(|r| &piece[r * ROWS4_PIECE..r * ROWS4_PIECE + xp.len()]);
-        for (s, d) in sums.iter_mut().zip(dot4(rows, xp)) {
-            *s = s.wrapping_add(d);
-        }
-    }
-    sums
 }
 
 /// The row loop of [`int_rows4`] on activations already quantised (and arranged) into `xq`

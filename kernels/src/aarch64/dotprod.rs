@@ -9,7 +9,7 @@
 //! are the same bits as the scalar reference's.
 
 use crate::scalar;
-use crate::{int_rows4, int_rows4_interleaved};
+use crate::{int_rows4, interleaved_groups, quantize_8bit_bytes, ROWS4_PIECE};
 use core::arch::aarch64::*;
 use core::arch::asm;
 
@@ -59,13 +59,14 @@ pub(super) fn matvec_i8_rows4(
 ) {
     // SAFETY: only reachable through `super::neon_dotprod()`, which checked NEON and the
     // dot-product extension.
-    unsafe { matvec_i8_rows4_pieces(values, scales, x, xq, y, accumulate) }
+    unsafe { rows4_bytes(values, scales, x, xq, y, accumulate) }
 }
 
-/// The interleaved layout, each piece's four rows through [`dot4`] (8-bit activations split
-/// as 13-bit ones are: the high byte is then -1, 0 or 1).
+/// The interleaved layout with the 8-bit activations as bytes (in the i16 scratch): per 16
+/// columns one activation load and per row one weight load and one `sdot` (signed by signed
+/// bytes, exact), each row's lanes summed once per block.
 #[target_feature(enable = "neon,dotprod")]
-fn matvec_i8_rows4_pieces(
+fn rows4_bytes(
     values: &[u8],
     scales: &[u8],
     x: &[f32],
@@ -73,9 +74,45 @@ fn matvec_i8_rows4_pieces(
     y: &mut [f32],
     accumulate: bool,
 ) {
-    int_rows4_interleaved(values, scales, x, xq, y, accumulate, split_bytes, |r, x| {
-        dot4(r, x)
+    let Some((xb, x_scale)) = quantize_8bit_bytes(x, xq, y) else {
+        return;
+    };
+    interleaved_groups(values, scales, xb, x_scale, y, accumulate, |w, xb| {
+        block_sdot(w, xb)
     })
+}
+
+/// The four rows' exact sums over one group's block (256 bytes per piece, rows 64 bytes
+/// apart): 16 columns at a time by `sdot`, the last `len % 16` of the block one by one.
+#[target_feature(enable = "neon,dotprod")]
+#[inline]
+fn block_sdot(w: &[u8], xb: &[i8]) -> [i32; 4] {
+    let n = xb.len();
+    let pieces = n.div_ceil(ROWS4_PIECE);
+    if w.len() < pieces * 4 * ROWS4_PIECE {
+        return [0; 4];
+    }
+    let mut acc = [vdupq_n_s32(0); 4];
+    let mut tail = [0i32; 4];
+    for k in 0..pieces {
+        let c = k * ROWS4_PIECE;
+        let m = (n - c).min(ROWS4_PIECE);
+        let full = m / 16 * 16;
+        let piece = &w[4 * c..4 * c + 4 * ROWS4_PIECE];
+        let mut j = 0;
+        while j < full {
+            // SAFETY: c + j + 16 <= n: 16 activations from c + j.
+            let xv = unsafe { vld1q_s8(xb.as_ptr().add(c + j)) };
+            for (r, a) in acc.iter_mut().enumerate() {
+                // SAFETY: j + 16 <= 64: 16 bytes of row r's piece, inside `piece`.
+                let wv = unsafe { vld1q_s8(piece.as_ptr().add(r * ROWS4_PIECE + j).cast()) };
+                *a = sdot(*a, wv, xv);
+            }
+            j += 16;
+        }
+        super::piece_tail(piece, &xb[c..c + m], full, &mut tail);
+    }
+    core::array::from_fn(|r| vaddvq_s32(acc[r]).wrapping_add(tail[r]))
 }
 
 /// Rewrites each full group of 16 quantised activations, in place, as its 16 low bytes then

@@ -4,7 +4,20 @@
 mod dotprod;
 mod neon;
 
-use crate::Kernels;
+use crate::{Kernels, ROWS4_PIECE};
+
+/// Adds to `tail` the exact products of one piece's four rows (64 bytes apart in `piece`)
+/// with the piece's byte activations `xb`, from column `from` on: the columns after a byte
+/// variant's last whole vector.
+#[inline(always)]
+fn piece_tail(piece: &[u8], xb: &[i8], from: usize, tail: &mut [i32; 4]) {
+    for (r, t) in tail.iter_mut().enumerate() {
+        let row = piece.get(r * ROWS4_PIECE + from..r * ROWS4_PIECE + xb.len());
+        for (&w, &x) in row.unwrap_or(&[]).iter().zip(xb.get(from..).unwrap_or(&[])) {
+            *t = t.wrapping_add(w as i8 as i32 * x as i32);
+        }
+    }
+}
 
 /// Advanced SIMD (every aarch64 Linux CPU has it; detected at run time with `std`, else as
 /// compiled in).

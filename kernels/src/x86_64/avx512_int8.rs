@@ -1,12 +1,14 @@
 //! AVX-512 int8 dots: weights widened to i16 against the 13-bit activations, multiplied and
 //! added pairwise through `vpmaddwd` + add or, with VNNI, `vpdpwssd`. Rows of at most 256
 //! columns go sixteen at a time with the activations in registers; longer rows four at a
-//! time. Every path gives the scalar reference's bits.
+//! time. The interleaved layout's 8-bit activations go as bytes through VNNI's `vpdpbusd`
+//! (without VNNI through the four-row dot, piece by piece). Every path gives the scalar
+//! reference's bits.
 
 use super::{each16, prefetch_ahead, prefetch_far};
 use crate::{
-    int_rows4, int_rows4_interleaved, int_rows4_quantised, interleaved_groups, nan_rows_unless,
-    quantize_into, quantize_or_nan_rows, ACTIVATION_MAX_8BIT, ROWS4_PIECE,
+    int_rows4, int_rows4_quantised, interleaved_groups, nan_rows_unless, quantize_8bit_bytes,
+    quantize_activations_8bit, quantize_or_nan_rows, ROWS4_PIECE,
 };
 use core::arch::x86_64::*;
 
@@ -49,7 +51,8 @@ pub(super) fn matvec_i8_rows4(
     unsafe { rows4_pieces(values, scales, x, xq, y, accumulate) }
 }
 
-/// The interleaved layout without VNNI: each piece's four rows through the four-row dot.
+/// The interleaved layout without VNNI: 8-bit activations as i16, each group's block
+/// through [`block_madd`].
 #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
 fn rows4_pieces(
     values: &[u8],
@@ -59,16 +62,45 @@ fn rows4_pieces(
     y: &mut [f32],
     accumulate: bool,
 ) {
-    int_rows4_interleaved(
-        values,
-        scales,
-        x,
-        xq,
-        y,
-        accumulate,
-        |_| {},
-        |r, x| dot4_i8(r, x),
-    )
+    let Some(x_scale) = nan_rows_unless(quantize_activations_8bit(x, xq), y) else {
+        return;
+    };
+    let xq: &[i16] = xq;
+    interleaved_groups(values, scales, xq, x_scale, y, accumulate, |w, x| {
+        block_madd(w, x)
+    })
+}
+
+/// The four rows' exact sums over one group's block of the interleaved layout: per piece
+/// the activations loaded once (two registers, lanes past the block zero), then per row
+/// its 64 weights widened to i16 in two halves and multiplied pairwise (`vpmaddwd`).
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+#[inline]
+fn block_madd(w: &[u8], xq: &[i16]) -> [i32; 4] {
+    let n = xq.len();
+    let pieces = n.div_ceil(ROWS4_PIECE);
+    if w.len() < pieces * 4 * ROWS4_PIECE {
+        return [0; 4];
+    }
+    let lanes32 = |m: usize| if m >= 32 { u32::MAX } else { (1u32 << m) - 1 };
+    let mut acc = [_mm512_setzero_si512(); 4];
+    for k in 0..pieces {
+        let c = k * ROWS4_PIECE;
+        // SAFETY: the enabled lanes are xq[at .. min(at + 32, n)]; masked-off lanes are not
+        // read (and with none enabled, the address is xq's end).
+        let xv: [__m512i; 2] = core::array::from_fn(|h| unsafe {
+            let at = (c + 32 * h).min(n);
+            _mm512_maskz_loadu_epi16(lanes32(n - at), xq.as_ptr().add(at))
+        });
+        let piece = w.as_ptr().wrapping_add(4 * c);
+        for (r, a) in acc.iter_mut().enumerate() {
+            for (h, &x) in xv.iter().enumerate() {
+                // SAFETY: piece k's four 64-byte rows are inside `w` (checked above).
+                *a = unsafe { mac_madd(*a, piece.add(r * ROWS4_PIECE + 32 * h), x) };
+            }
+        }
+    }
+    reduce4(acc)
 }
 
 pub(super) fn matvec_i8_rows4_vnni(
@@ -99,15 +131,7 @@ fn rows4_vnni(
     accumulate: bool,
 ) {
     let cols = x.len();
-    // SAFETY: i8 has alignment 1 and every bit pattern is valid as i8 and as i16, so the
-    // scratch's bytes can be viewed as 2 len i8; the view takes over the borrow of `xq`.
-    let bytes =
-        unsafe { core::slice::from_raw_parts_mut(xq.as_mut_ptr().cast::<i8>(), 2 * xq.len()) };
-    let Some(xb) = bytes.get_mut(..cols) else {
-        return;
-    };
-    let scale = quantize_into(x, xb, ACTIVATION_MAX_8BIT, |q| q as i8);
-    let Some(x_scale) = nan_rows_unless(scale, y) else {
+    let Some((xb, x_scale)) = quantize_8bit_bytes(x, xq, y) else {
         return;
     };
     if (1..=SHORT_ROW).contains(&cols) && y.len() >= 16 {
@@ -123,7 +147,6 @@ fn rows4_vnni(
         };
         let (y16, y_rest) = y.split_at_mut(sixteen);
         let x_sum = activation_sum(xb);
-        let xb: &[i8] = xb;
         match cols.div_ceil(ROWS4_PIECE) {
             1 => short_rows4_vnni::<1>(v16, s16, xb, x_sum, x_scale, y16, accumulate),
             2 => short_rows4_vnni::<2>(v16, s16, xb, x_sum, x_scale, y16, accumulate),
