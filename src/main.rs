@@ -146,9 +146,10 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Pad::Reflect)]
         pad: Pad,
     },
-    /// Rewrite a weight blob of an older format version in today's (the same weights; format 5
-    /// stores every tensor 64-byte aligned, so kernels read it in place; format 6 may record
-    /// the rest pose synthesis starts from).
+    /// Rewrite a weight blob of an older format version in today's (the same weights and
+    /// layouts, so the same poses; format 5 stores every tensor 64-byte aligned, so kernels
+    /// read it in place; format 6 may record the rest pose synthesis starts from; format 7
+    /// may interleave int8 matrices, which only export does).
     Upgrade {
         model: PathBuf,
         #[arg(short, long)]

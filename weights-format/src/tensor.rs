@@ -290,6 +290,44 @@ mod tests {
         assert!(t.get(4).is_some_and(f32::is_nan));
     }
 
+    #[cfg(feature = "alloc")]
+    #[test]
+    fn interleaved_int8_reads_as_its_values_and_checks_its_length() {
+        let (rows, cols) = (5, 70);
+        let data: alloc::vec::Vec<f32> = (0..rows * cols)
+            .map(|i| ((i * 37 % 101) as f32 - 50.0) / 7.0)
+            .collect();
+        let t = OwnedTensor::quantize(rows, cols, &data, DType::I8).unwrap();
+        assert!(t.rows4);
+        assert_eq!(
+            t.values.len(),
+            2 * 2 * 4 * ROWS4_PIECE,
+            "two groups of two pieces"
+        );
+        let view = t.view();
+        assert!(matches!(view.data, TensorData::I8Rows4 { .. }));
+        view.check_storage().unwrap();
+        for (i, &v) in data.iter().enumerate() {
+            let scale = f32::from_le_bytes(t.scales[4 * (i / cols)..][..4].try_into().unwrap());
+            // within half a quantisation step of the value
+            assert!(
+                (view.get(i).unwrap() - v).abs() <= 0.5 * scale * 1.0001,
+                "{i}"
+            );
+        }
+        assert_eq!(view.get(rows * cols), None);
+        let short = Tensor {
+            data: TensorData::I8Rows4 {
+                scales: &t.scales,
+                values: &t.values[1..],
+            },
+            ..view
+        };
+        assert!(short.check_storage().is_err());
+        let narrow = OwnedTensor::quantize(2, ROWS4_MIN_COLS - 1, &data[..2 * 42], DType::I8);
+        assert!(!narrow.unwrap().rows4);
+    }
+
     #[test]
     fn get_out_of_range_is_none() {
         let t = Tensor {
