@@ -73,12 +73,12 @@ fn synthesis_starts_from_the_recorded_pose() {
 }
 
 #[test]
-fn version_6_stores_the_start_pose_aligned_and_older_versions_cannot_claim_one() {
+fn version_6_and_later_store_the_start_pose_aligned_and_older_versions_cannot_claim_one() {
     let d = 45;
     let start = ramp(d);
     let (plain, started) = with_start(&start);
     let back = Blob::from_bytes(&started).unwrap();
-    assert_eq!(back.version, 6);
+    assert_eq!(back.version, stylegestures_weights::FORMAT_VERSION);
     let t = back
         .start_pose
         .as_ref()
