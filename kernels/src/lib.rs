@@ -234,10 +234,7 @@ impl Kernels {
         accumulate: bool,
     ) -> Result<(), ShapeError> {
         check_weights(values, 1, x.len(), y.len())?;
-        if Some(scales.len()) != y.len().checked_mul(4) {
-            return Err(ShapeError::Scales);
-        }
-        let xq = scratch.get_mut(..x.len()).ok_or(ShapeError::Scratch)?;
+        let xq = int8_scratch(scales, y.len(), scratch, x.len())?;
         (self.i8)(values, scales, x, xq, y, accumulate);
         Ok(())
     }
@@ -258,10 +255,7 @@ impl Kernels {
         if Some(values.len()) != rows4_len(y.len(), x.len()) {
             return Err(ShapeError::Layout);
         }
-        if Some(scales.len()) != y.len().checked_mul(4) {
-            return Err(ShapeError::Scales);
-        }
-        let xq = scratch.get_mut(..x.len()).ok_or(ShapeError::Scratch)?;
+        let xq = int8_scratch(scales, y.len(), scratch, x.len())?;
         (self.i8_rows4)(values, scales, x, xq, y, accumulate);
         Ok(())
     }
@@ -311,6 +305,20 @@ fn float_matvec(
     check_weights(w, size, x.len(), y.len())?;
     kernel(w, x, y, accumulate);
     Ok(())
+}
+
+/// The int8 checks after the weights' (either layout): one 4-byte scale per row, and scratch
+/// for `cols` activations, which it returns.
+fn int8_scratch<'s>(
+    scales: &[u8],
+    rows: usize,
+    scratch: &'s mut [i16],
+    cols: usize,
+) -> Result<&'s mut [i16], ShapeError> {
+    if Some(scales.len()) != rows.checked_mul(4) {
+        return Err(ShapeError::Scales);
+    }
+    scratch.get_mut(..cols).ok_or(ShapeError::Scratch)
 }
 
 fn check_weights(w: &[u8], size: usize, cols: usize, rows: usize) -> Result<(), ShapeError> {
@@ -515,6 +523,29 @@ pub(crate) fn nan_rows_unless(scale: Option<f32>, y: &mut [f32]) -> Option<f32> 
         y.iter_mut().for_each(|v| *v = f32::NAN);
     }
     scale
+}
+
+/// The row loop of the interleaved layout for a variant whose products take i16 activations:
+/// quantises `x` to 8 bits into `xq`, lets `arrange` reorder them (as for [`int_rows4`]; pieces
+/// start on multiples of 64, so on every group boundary), then [`interleaved_groups`] with the
+/// variant's `block_dot`. A non-finite `x` gives NaN rows.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn int_rows4_interleaved(
+    values: &[u8],
+    scales: &[u8],
+    x: &[f32],
+    xq: &mut [i16],
+    y: &mut [f32],
+    accumulate: bool,
+    arrange: impl Fn(&mut [i16]),
+    block_dot: impl Fn(&[u8], &[i16]) -> [i32; 4],
+) {
+    let Some(x_scale) = nan_rows_unless(quantize_activations_8bit(x, xq), y) else {
+        return;
+    };
+    arrange(xq);
+    interleaved_groups(values, scales, xq, x_scale, y, accumulate, block_dot)
 }
 
 /// The group loop of the interleaved layout on quantised activations: for each group of four

@@ -4,10 +4,7 @@
 
 use crate::activation::{gru_cell_with, lstm_cell_with};
 use crate::typed::{f32s, u16s};
-use crate::{
-    float_rows, int_rows, interleaved_groups, nan_rows_unless, quantize_activations_8bit,
-    typed_rows, ROWS4_PIECE,
-};
+use crate::{float_rows, int_rows, int_rows4_interleaved, typed_rows, ROWS4_PIECE};
 
 const LANES: usize = 8;
 
@@ -119,11 +116,7 @@ pub(crate) fn matvec_i8_rows4(
     y: &mut [f32],
     accumulate: bool,
 ) {
-    let Some(x_scale) = nan_rows_unless(quantize_activations_8bit(x, xq), y) else {
-        return;
-    };
-    let xq: &[i16] = xq;
-    interleaved_groups(values, scales, xq, x_scale, y, accumulate, block_i8_rows4)
+    int_rows4_interleaved(values, scales, x, xq, y, accumulate, |_| {}, block_i8_rows4)
 }
 
 /// The four rows' exact sums over one group's block of the interleaved layout: per piece and

@@ -19,8 +19,7 @@ fn int8_layout(b: &stylegestures_weights::Blob<'_>) -> serde_json::Value {
     use stylegestures_weights::TensorData;
     let (mut rows, mut interleaved) = (0, 0);
     for st in b.steps.iter() {
-        let ts = st.layers.iter().flat_map(|l| [&l.w_ih, &l.w_hh]);
-        for t in ts.chain([&st.out_w, &st.inverse]) {
+        for t in st.matrices() {
             match t.data {
                 TensorData::I8 { .. } => rows += 1,
                 TensorData::I8Rows4 { .. } => interleaved += 1,

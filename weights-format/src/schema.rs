@@ -164,6 +164,18 @@ pub struct Step<'a> {
     pub forward: Option<ForwardStep<'a>>,
 }
 
+impl<'a> Step<'a> {
+    /// The step's matrices (what a kernel multiplies, as opposed to its vectors): the inverse,
+    /// each layer's `w_ih` and `w_hh`, the output layer and, if present, the forward weight.
+    pub fn matrices(&self) -> impl Iterator<Item = &Tensor<'a>> {
+        let layers = self.layers.iter().flat_map(|l| [&l.w_ih, &l.w_hh]);
+        [&self.inverse, &self.out_w]
+            .into_iter()
+            .chain(layers)
+            .chain(self.forward.as_ref().map(|f| &f.weight))
+    }
+}
+
 /// Enough of a BVH skeleton to write motion: the HIERARCHY section, the frame time, the
 /// value of every channel where the pose does not set it, and which channels the pose sets.
 #[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]

@@ -121,11 +121,8 @@ fn finite_positive(t: &Tensor<'_>) -> bool {
 /// Whether any matrix of `step` is stored as [`crate::TensorData::I8Rows4`] (format
 /// version 7).
 fn holds_rows4(step: &crate::Step<'_>) -> bool {
-    let rows4 = |t: &Tensor<'_>| matches!(t.data, crate::TensorData::I8Rows4 { .. });
-    rows4(&step.inverse)
-        || rows4(&step.out_w)
-        || step.layers.iter().any(|l| rows4(&l.w_ih) || rows4(&l.w_hh))
-        || step.forward.as_ref().is_some_and(|f| rows4(&f.weight))
+    step.matrices()
+        .any(|t| matches!(t.data, crate::TensorData::I8Rows4 { .. }))
 }
 
 fn count_names(names: &str) -> usize {

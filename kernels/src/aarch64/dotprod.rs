@@ -8,8 +8,8 @@
 //! (the total is what the other variants compute, below 2^31 by `INT_BLOCK`), so the results
 //! are the same bits as the scalar reference's.
 
+use crate::int_rows4;
 use crate::scalar;
-use crate::{int_rows4, interleaved_groups, quantize_8bit_bytes, ROWS4_PIECE};
 use core::arch::aarch64::*;
 use core::arch::asm;
 
@@ -59,14 +59,13 @@ pub(super) fn matvec_i8_rows4(
 ) {
     // SAFETY: only reachable through `super::neon_dotprod()`, which checked NEON and the
     // dot-product extension.
-    unsafe { rows4_bytes(values, scales, x, xq, y, accumulate) }
+    unsafe { rows4_sdot(values, scales, x, xq, y, accumulate) }
 }
 
-/// The interleaved layout with the 8-bit activations as bytes (in the i16 scratch): per 16
-/// columns one activation load and per row one weight load and one `sdot` (signed by signed
-/// bytes, exact), each row's lanes summed once per block.
+/// The interleaved layout ([`super::rows4_bytes`]): the byte activations straight into
+/// `sdot` (signed by signed bytes; no split into high and low bytes).
 #[target_feature(enable = "neon,dotprod")]
-fn rows4_bytes(
+fn rows4_sdot(
     values: &[u8],
     scales: &[u8],
     x: &[f32],
@@ -74,45 +73,9 @@ fn rows4_bytes(
     y: &mut [f32],
     accumulate: bool,
 ) {
-    let Some((xb, x_scale)) = quantize_8bit_bytes(x, xq, y) else {
-        return;
-    };
-    interleaved_groups(values, scales, xb, x_scale, y, accumulate, |w, xb| {
-        block_sdot(w, xb)
+    super::rows4_bytes(values, scales, x, xq, y, accumulate, |a, w, x| {
+        sdot(a, w, x)
     })
-}
-
-/// The four rows' exact sums over one group's block (256 bytes per piece, rows 64 bytes
-/// apart): 16 columns at a time by `sdot`, the last `len % 16` of the block one by one.
-#[target_feature(enable = "neon,dotprod")]
-#[inline]
-fn block_sdot(w: &[u8], xb: &[i8]) -> [i32; 4] {
-    let n = xb.len();
-    let pieces = n.div_ceil(ROWS4_PIECE);
-    if w.len() < pieces * 4 * ROWS4_PIECE {
-        return [0; 4];
-    }
-    let mut acc = [vdupq_n_s32(0); 4];
-    let mut tail = [0i32; 4];
-    for k in 0..pieces {
-        let c = k * ROWS4_PIECE;
-        let m = (n - c).min(ROWS4_PIECE);
-        let full = m / 16 * 16;
-        let piece = &w[4 * c..4 * c + 4 * ROWS4_PIECE];
-        let mut j = 0;
-        while j < full {
-            // SAFETY: c + j + 16 <= n: 16 activations from c + j.
-            let xv = unsafe { vld1q_s8(xb.as_ptr().add(c + j)) };
-            for (r, a) in acc.iter_mut().enumerate() {
-                // SAFETY: j + 16 <= 64: 16 bytes of row r's piece, inside `piece`.
-                let wv = unsafe { vld1q_s8(piece.as_ptr().add(r * ROWS4_PIECE + j).cast()) };
-                *a = sdot(*a, wv, xv);
-            }
-            j += 16;
-        }
-        super::piece_tail(piece, &xb[c..c + m], full, &mut tail);
-    }
-    core::array::from_fn(|r| vaddvq_s32(acc[r]).wrapping_add(tail[r]))
 }
 
 /// Rewrites each full group of 16 quantised activations, in place, as its 16 low bytes then

@@ -4,7 +4,7 @@
 
 use crate::activation::{gru_cell_with, lstm_cell_with, sigmoid, tanh};
 use crate::scalar;
-use crate::{float_rows, int_rows, interleaved_groups, quantize_8bit_bytes, ROWS4_PIECE};
+use crate::{float_rows, int_rows};
 use core::arch::aarch64::*;
 
 pub(super) fn matvec_f32(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
@@ -66,10 +66,8 @@ pub(super) fn matvec_i8_rows4(
     unsafe { matvec_i8_rows4_pieces(values, scales, x, xq, y, accumulate) }
 }
 
-/// The interleaved layout with the 8-bit activations as bytes (in the i16 scratch): per 16
-/// columns one activation load and per row one weight load, two `smull` (byte products fit
-/// i16) and two pairwise accumulations into i32 (`sadalp`), each row's lanes summed once per
-/// block.
+/// The interleaved layout ([`super::rows4_bytes`]): byte products by `smull` (they fit i16),
+/// pairwise into i32 by `sadalp`.
 #[target_feature(enable = "neon")]
 fn matvec_i8_rows4_pieces(
     values: &[u8],
@@ -79,46 +77,10 @@ fn matvec_i8_rows4_pieces(
     y: &mut [f32],
     accumulate: bool,
 ) {
-    let Some((xb, x_scale)) = quantize_8bit_bytes(x, xq, y) else {
-        return;
-    };
-    interleaved_groups(values, scales, xb, x_scale, y, accumulate, |w, xb| {
-        block_i8_rows4(w, xb)
+    super::rows4_bytes(values, scales, x, xq, y, accumulate, |a, w, x| {
+        let a = vpadalq_s16(a, vmull_s8(vget_low_s8(w), vget_low_s8(x)));
+        vpadalq_s16(a, vmull_high_s8(w, x))
     })
-}
-
-/// The four rows' exact sums over one group's block (256 bytes per piece, rows 64 bytes
-/// apart): 16 columns at a time, the last `len % 16` of the block one by one.
-#[target_feature(enable = "neon")]
-#[inline]
-fn block_i8_rows4(w: &[u8], xb: &[i8]) -> [i32; 4] {
-    let n = xb.len();
-    let pieces = n.div_ceil(ROWS4_PIECE);
-    if w.len() < pieces * 4 * ROWS4_PIECE {
-        return [0; 4];
-    }
-    let mut acc = [vdupq_n_s32(0); 4];
-    let mut tail = [0i32; 4];
-    for k in 0..pieces {
-        let c = k * ROWS4_PIECE;
-        let m = (n - c).min(ROWS4_PIECE);
-        let full = m / 16 * 16;
-        let piece = &w[4 * c..4 * c + 4 * ROWS4_PIECE];
-        let mut j = 0;
-        while j < full {
-            // SAFETY: c + j + 16 <= n: 16 activations from c + j.
-            let xv = unsafe { vld1q_s8(xb.as_ptr().add(c + j)) };
-            for (r, a) in acc.iter_mut().enumerate() {
-                // SAFETY: j + 16 <= 64: 16 bytes of row r's piece, inside `piece`.
-                let wv = unsafe { vld1q_s8(piece.as_ptr().add(r * ROWS4_PIECE + j).cast()) };
-                *a = vpadalq_s16(*a, vmull_s8(vget_low_s8(wv), vget_low_s8(xv)));
-                *a = vpadalq_s16(*a, vmull_high_s8(wv, xv));
-            }
-            j += 16;
-        }
-        super::piece_tail(piece, &xb[c..c + m], full, &mut tail);
-    }
-    core::array::from_fn(|r| vaddvq_s32(acc[r]).wrapping_add(tail[r]))
 }
 
 /// `row` holds `x.len()` little-endian f32 (checked by the caller's chunking).

@@ -5,9 +5,7 @@
 //! two activation loads and two SMLAD. The sums are exact i32 as in every variant, so the
 //! results are the scalar reference's bits.
 
-use crate::{
-    int_rows4, interleaved_groups, nan_rows_unless, quantize_activations_8bit, ROWS4_PIECE,
-};
+use crate::{int_rows4, int_rows4_interleaved, ROWS4_PIECE};
 
 /// `acc + lo(a) lo(b) + hi(a) hi(b)`, lanes signed 16-bit.
 #[inline(always)]
@@ -122,12 +120,16 @@ pub(super) fn matvec_i8_rows4(
     y: &mut [f32],
     accumulate: bool,
 ) {
-    let Some(x_scale) = nan_rows_unless(quantize_activations_8bit(x, xq), y) else {
-        return;
-    };
-    arrange(xq);
-    let xq: &[i16] = xq;
-    interleaved_groups(values, scales, xq, x_scale, y, accumulate, block_i8_rows4)
+    int_rows4_interleaved(
+        values,
+        scales,
+        x,
+        xq,
+        y,
+        accumulate,
+        arrange,
+        block_i8_rows4,
+    )
 }
 
 /// The little-endian words of `p` (a multiple of four bytes long).

@@ -3,10 +3,7 @@
 use super::prefetch_ahead;
 use crate::activation::{gru_cell_with, lstm_cell_with, sigmoid, tanh};
 use crate::scalar;
-use crate::{
-    float_rows, int_rows, interleaved_groups, nan_rows_unless, quantize_activations_8bit,
-    ROWS4_PIECE,
-};
+use crate::{float_rows, int_rows, int_rows4_interleaved, ROWS4_PIECE};
 use core::arch::x86_64::*;
 
 pub(super) fn matvec_f32(w: &[u8], x: &[f32], y: &mut [f32], accumulate: bool) {
@@ -79,13 +76,16 @@ fn matvec_i8_rows4_pieces(
     y: &mut [f32],
     accumulate: bool,
 ) {
-    let Some(x_scale) = nan_rows_unless(quantize_activations_8bit(x, xq), y) else {
-        return;
-    };
-    let xq: &[i16] = xq;
-    interleaved_groups(values, scales, xq, x_scale, y, accumulate, |w, x| {
-        block_i8_rows4(w, x)
-    })
+    int_rows4_interleaved(
+        values,
+        scales,
+        x,
+        xq,
+        y,
+        accumulate,
+        |_| {},
+        |w, x| block_i8_rows4(w, x),
+    )
 }
 
 /// The four rows' exact sums over one group's block of the interleaved layout (256 bytes per

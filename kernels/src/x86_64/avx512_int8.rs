@@ -7,8 +7,8 @@
 
 use super::{each16, prefetch_ahead, prefetch_far};
 use crate::{
-    int_rows4, int_rows4_quantised, interleaved_groups, nan_rows_unless, quantize_8bit_bytes,
-    quantize_activations_8bit, quantize_or_nan_rows, ROWS4_PIECE,
+    int_rows4, int_rows4_interleaved, int_rows4_quantised, interleaved_groups, quantize_8bit_bytes,
+    quantize_or_nan_rows, ROWS4_PIECE,
 };
 use core::arch::x86_64::*;
 
@@ -62,13 +62,16 @@ fn rows4_pieces(
     y: &mut [f32],
     accumulate: bool,
 ) {
-    let Some(x_scale) = nan_rows_unless(quantize_activations_8bit(x, xq), y) else {
-        return;
-    };
-    let xq: &[i16] = xq;
-    interleaved_groups(values, scales, xq, x_scale, y, accumulate, |w, x| {
-        block_madd(w, x)
-    })
+    int_rows4_interleaved(
+        values,
+        scales,
+        x,
+        xq,
+        y,
+        accumulate,
+        |_| {},
+        |w, x| block_madd(w, x),
+    )
 }
 
 /// The four rows' exact sums over one group's block of the interleaved layout: per piece
